@@ -16,8 +16,8 @@ import time
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from gearsim.bodies.base import point_jacobian
-from gearsim.kernels.mesh_kernels import mesh_rows_kernel, weighted_gram_kernel
+from gearsim.elements.bodies.base import point_jacobian
+from gearsim.elements.mesh.mesh_kernels import mesh_rows_kernel, weighted_gram_kernel
 
 
 def numpy_reference(u1, u2, p, S1, S2, w):

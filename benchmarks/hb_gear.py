@@ -5,7 +5,7 @@ Run:  python benchmarks/hb_gear.py [--quick] [--full-ode]
 
 Model: cases/paper/assembly_III_ltv.toml (Vinayak & Singh 1998 assembly III, annular-plate
 bodies, one/two-pair time-varying line mesh, 50/44 teeth), 5 % modal damping added (the case has
-none), rigid drive-line rotation removed (gearsim.speed_sweep.build_speed_model).
+none), rigid drive-line rotation removed (gearsim.analyses.hb_sweep.model.build_speed_model).
 
 Per speed point (1500 and 3000 rpm; 20 elastic modes, modes up to 3.1 kHz, the mesh modes
 included; --full-ode also the 91-mode model at 1500 rpm, ~3 min of CVODE):
@@ -15,7 +15,7 @@ included; --full-ode also the 91-mode model at 1500 rpm, ~3 min of CVODE):
   1e-6) from the static state to steady state; its error is the largest difference of the DTE
   harmonics 0..8 from the reference, relative to the fundamental;
 * HB at the same accuracy: the fewest harmonics whose error is at most the time integration's,
-  timed per point of a 21-speed sweep within +-1 % of the speed (gearsim.speed_sweep_solve.
+  timed per point of a 21-speed sweep within +-1 % of the speed (gearsim.analyses.hb_sweep.solve.
   ltv_sweep: solvers.hb.sweep_ltv, GMRES with the pencil preconditioner built once, DTE metrics;
   no stability, no second check solve) and as a single solve (solvers.hb.solve_ltv, banded LU,
   setup included); best of 3;
@@ -49,8 +49,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from gearsim.case.loader import load_case  # noqa: E402
-from gearsim.speed_sweep import SweepSettings, build_speed_model  # noqa: E402
-from gearsim.speed_sweep_solve import ltv_sweep  # noqa: E402
+from gearsim.analyses.hb_sweep.model import SweepSettings, build_speed_model  # noqa: E402
+from gearsim.analyses.hb_sweep.solve import ltv_sweep  # noqa: E402
 from solvers.hb import solve_ltv  # noqa: E402
 from solvers.hb.threads import single_blas_thread  # noqa: E402
 

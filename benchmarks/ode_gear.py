@@ -2,7 +2,7 @@
 
 Model: the paper's assembly III with the time-varying line mesh
 (``cases/paper/assembly_III_ltv.toml``) at 3000 rpm and 100 N m, 5 % modal damping, as the
-DTE command integrates it (:mod:`gearsim.dynamic_system`: elastic modal coordinates, rigid
+DTE command integrates it (:mod:`gearsim.assembly.reduction`: elastic modal coordinates, rigid
 drive-line rotation removed), in two sizes: all 91 elastic modes (up to 280 kHz) and the 43
 modes below 20 kHz (``--max-frequency 20kHz``). Five mesh periods from the static state, 32
 samples per period.
@@ -34,8 +34,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from gearsim.case.loader import load_case  # noqa: E402
-from gearsim.dynamic_system import gear_system  # noqa: E402
-from gearsim.model import build_model  # noqa: E402
+from gearsim.assembly.reduction import gear_system  # noqa: E402
+from gearsim.assembly.lti import build_lti_model  # noqa: E402
 from solvers.ode import compile_system, cvode_available  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -53,7 +53,7 @@ def errors(tr, ref, x0, row):
 
 
 def bench(config, periods, repeats, have_cvode):
-    model = build_model(load_case(str(CASE)))
+    model = build_lti_model(load_case(str(CASE)))
     gs = gear_system(model, 3000 * 2 * math.pi / 60, 100.0, damping=0.05,
                      max_frequency=CONFIGS[config])
     m = compile_system(gs.system)

@@ -1,6 +1,6 @@
 """Benchmark: the sweep engine on 1 against 2 local worker processes, in one run.
 
-A 200-point modal study (``gearsim.sweep.modal_study``) of the paper's assembly I with both
+A 200-point modal study (``gearsim.analyses.study``) of the paper's assembly I with both
 gear bodies as annular plates on a refined Ritz basis (default 13 x 19, ~480 dof; the paper's
 5 x 8 basis takes only ~25 ms a point, too little to amortise process start-up): each point
 validates the edited case, builds the plate bodies and the model and solves the eigenproblem
@@ -28,11 +28,11 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from gearsim.sweep import LocalExecutor, run_sweep  # noqa: E402
-from gearsim.sweep.casepath import set_fields  # noqa: E402
-from gearsim.sweep.executors import available_cores  # noqa: E402
-from gearsim.sweep.modal_study import ModalStudyPoint, study_grid  # noqa: E402
-from gearsim.sweep.tomlwrite import dumps  # noqa: E402
+from gearsim.jobs import LocalExecutor, run_sweep  # noqa: E402
+from gearsim.case.fields import set_fields  # noqa: E402
+from gearsim.jobs.executors import available_cores  # noqa: E402
+from gearsim.analyses.study import ModalStudyPoint, study_grid  # noqa: E402
+from gearsim.case.tomlwrite import dumps  # noqa: E402
 
 CASE = os.path.join(ROOT, "cases", "paper", "assembly_I.toml")
 

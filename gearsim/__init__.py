@@ -5,23 +5,25 @@ of compliant gear bodies", J. Sound Vib. 210(2) 171-214.
 
 Typical use::
 
-    from gearsim import load_case, build_model, run_modal
-    case = load_case("cases/paper/assembly_I.toml")
-    model = build_model(case)
-    result = run_modal(model)
-    print(result.table())
+    import gearsim
+    model = gearsim.load("cases/paper/assembly_I.toml")
+    modes = model.modal()
+    print(modes.table())
+    modes.plot_frequencies()
+
+See :mod:`gearsim.model` for the argument conventions and ``docs/architecture.md`` for the
+pipeline (case -> elements -> assembly -> analyses -> results).
 """
 
 __version__ = "0.1.0"
 
 _LAZY = {
-    "CaseError": ("gearsim.errors", "CaseError"),
-    "load_case": ("gearsim.case.loader", "load_case"),
-    "loads_case": ("gearsim.case.loader", "loads_case"),
-    "build_model": ("gearsim.model", "build_model"),
+    "load": ("gearsim.model", "load"),
     "Model": ("gearsim.model", "Model"),
-    "run_modal": ("gearsim.modal", "run_modal"),
-    "ModalResult": ("gearsim.modal", "ModalResult"),
+    "open_result": ("gearsim.results.base", "open_result"),
+    "Result": ("gearsim.results.base", "Result"),
+    "CaseError": ("gearsim.errors", "CaseError"),
+    "ureg": ("gearsim.case.units", "ureg"),
 }
 
 __all__ = list(_LAZY) + ["__version__"]

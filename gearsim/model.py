@@ -1,213 +1,225 @@
-"""The multi-body model of a case: bodies, coordinates and the global matrices (paper §5–6).
+"""The public model: a validated case and every analysis on it.
 
-Global coordinates stack the gears' ``[R(3), theta(3), q_f]`` blocks in case order.
-``M``, ``K_ff`` and ``K_sb`` are block-assembled (eqs. 41–43); the mesh matrices ``K_m`` and
-``C_m`` couple the gears of each mesh (eqs. 36–40). The LTI system of eq. 45 is
-``M q'' + C q' + (K_m + K_ff + K_sb) q = Q``.
+::
+
+    import gearsim
+    model = gearsim.load("cases/spur_pair_involute.toml")
+    modes = model.modal()
+    dte = model.dte("3000 rpm", "150 N*m", damping=0.02)
+    dte.plot_spectrum()
+
+:func:`load` takes a case file's path, its TOML text or the dict TOML parsing gives.
+:class:`Model` is immutable: :meth:`Model.with_changes` returns a new model with case fields
+changed through their paths (``"meshes[0].stiffness_per_length"``, as the loader names fields in
+its messages). Every analysis is a method whose implementation lives in
+:mod:`gearsim.analyses` and takes the model as its first argument; they share one argument
+convention:
+
+* quantities are pint strings (``"3000 rpm"``), pint quantities or SI floats;
+* ranges are arrays or strings ``"2000:20000:19 rpm"`` (:func:`gearsim.case.units.as_si_range`);
+* ``damping`` is always the modal damping ratio on every elastic mode and *replaces* the case's
+  ``[damping] modal_ratio``; the mesh damping of eq. 35 stays as the case gives it
+  (``docs/case_format.md``);
+* long analyses take ``progress=`` (a tqdm bar on stderr), ``out=`` (a result file written as
+  the work goes; optional), ``resume=`` (continue from ``out``), ``overwrite=`` and
+  ``executor=``/``workers=`` (``"serial"``, ``"local"`` processes, ``"dask"``) with the same
+  meaning everywhere.
+
+Every analysis returns a :class:`gearsim.results.base.Result` (``to_dataset()``, ``save()``,
+``summary()``, ``plot_*(ax=None)``).
 """
 
 from __future__ import annotations
 
+import functools
+import importlib
 import os
-from dataclasses import dataclass, field
+import tomllib
 
-import numpy as np
-
-from gearsim.bodies.rigid import RigidBody
-from gearsim.case.spec import Case
+from gearsim.case.fields import set_fields
+from gearsim.case.loader import load_case_dict
 from gearsim.errors import CaseError
-from gearsim.kernels.mesh_kernels import scatter_add_kernel
-from gearsim.layout import gear_centres
-from gearsim.mesh import MeshContact, lti_mesh_contact, mesh_stiffness_block, rotation_z
-from gearsim.shaft import shaft_constraints, shaft_stiffness
-
-RIGID_NAMES = ("Rx", "Ry", "Rz", "thx", "thy", "thz")
 
 
-def make_body(gear, case_dir: str | None = None):
-    """Build the body object of a gear from its ``[gears.body]`` spec."""
-    b, blank, mat = gear.body, gear.blank, gear.material
-    holes = tuple((h.radial_position, h.angle, h.radius) for h in blank.holes)
-    if b.model == "rigid":
-        return RigidBody(blank.outer_radius, blank.inner_radius, blank.thickness, mat.density, holes)
-    if b.model == "plate":
-        from gearsim.bodies.plate import AnnularPlateBody
-        return AnnularPlateBody(blank.outer_radius, blank.inner_radius, blank.thickness,
-                                mat.youngs_modulus, mat.poisson_ratio, mat.density,
-                                n_radial=b.n_radial, n_circumferential=b.n_circumferential,
-                                holes=holes, theory=b.theory, hub=b.hub,
-                                hub_stiffness=b.hub_stiffness)
-    if b.model == "ring":
-        from gearsim.bodies.ring import RingBody
-        return RingBody(blank.outer_radius, blank.inner_radius, blank.thickness,
-                        mat.youngs_modulus, mat.poisson_ratio, mat.density, n_max=b.n_max,
-                        extensible=b.extensible)
-    if b.model == "fe":
-        from gearsim.bodies.fe_modes import FEModesBody
-        path = b.fe_file
-        if case_dir and not os.path.isabs(path):
-            path = os.path.join(case_dir, path)
-        return FEModesBody.from_npz(path, n_modes=b.n_modes)
-    raise CaseError(f"gears.{gear.name}.body.model = {b.model} is not known")
+def load(source) -> "Model":
+    """The model of a case.
+
+    Parameters
+    ----------
+    source : str, os.PathLike or dict
+        A case file's path, the TOML text of a case, or the dict TOML parsing gives (relative
+        file references are then taken from the working folder).
+
+    Raises
+    ------
+    gearsim.errors.CaseError
+        One line per problem found (field path, value, what is allowed).
+    """
+    if isinstance(source, Model):
+        return source
+    if isinstance(source, dict):
+        return Model(source, path=None, text=None)
+    if isinstance(source, (str, os.PathLike)):
+        text = os.fspath(source)
+        if isinstance(source, str) and ("\n" in text or "=" in text or "[" in text) \
+                and not os.path.isfile(text):
+            return Model(_parse_toml(text, None), path=None, text=text)
+        path = text
+        try:
+            with open(path, "rb") as fh:
+                raw = fh.read().decode("utf-8")
+        except FileNotFoundError:
+            raise CaseError(f"case file {path} does not exist") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise CaseError(f"case file {path} cannot be read: {exc}") from None
+        return Model(_parse_toml(raw, path), path=path, text=raw)
+    raise CaseError(f"gearsim.load: expected a path, TOML text or a dict, got "
+                    f"{type(source).__name__}")
 
 
-@dataclass
+def _parse_toml(text: str, path):
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(f"not valid TOML: {exc}", path) from None
+
+
+class _Analysis:
+    """A :class:`Model` method implemented by ``gearsim.analyses.<module>.<name>(model, ...)``
+    (imported on first use; signature and docstring are the implementation's)."""
+
+    def __init__(self, module: str, name: str):
+        self.module, self.name = module, name
+
+    def __set_name__(self, owner, attr):
+        self.attr = attr
+
+    def function(self):
+        return getattr(importlib.import_module(f"gearsim.analyses.{self.module}"), self.name)
+
+    def __get__(self, obj, owner=None):
+        func = self.function()
+        if obj is None:
+            return func
+        bound = functools.partial(func, obj)
+        functools.update_wrapper(bound, func)
+        return bound
+
+
 class Model:
-    """Assembled LTI model of a case.
+    """A validated case with its analyses (see the module docstring for the conventions).
 
     Attributes
     ----------
-    case : Case
-    bodies : list
-        One body per gear (``RigidBody``, ``AnnularPlateBody``, ...).
-    centres : (n_gears, 3) array
-        Gear centres [m].
-    orientations : (n_gears,) array
-        Body rotation angles theta* [rad] at which body-fixed shapes meet the meshes (§9).
-    offsets : (n_gears + 1,) int array
-        Gear ``i`` owns global coordinates ``offsets[i]:offsets[i+1]``.
-    contacts : list of MeshContact
-    M, K_ff, K_sb, K_m, C_m : (n, n) arrays
+    case : gearsim.case.spec.Case
+        The validated case (SI floats).
+    path : str or None
+        The case file, if loaded from one (relative references are taken from its folder).
     """
 
-    case: Case
-    bodies: list
-    centres: np.ndarray
-    orientations: np.ndarray
-    offsets: np.ndarray
-    contacts: list
-    M: np.ndarray
-    K_ff: np.ndarray
-    K_sb: np.ndarray
-    K_m: np.ndarray
-    C_m: np.ndarray
-    dof_names: list = field(default_factory=list)
-    fixed_dofs: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    def __init__(self, raw: dict, path: str | None = None, text: str | None = None):
+        self._raw = raw
+        self.path = path
+        self._text = text
+        self.case = load_case_dict(raw, path)
+        self._lti = None
+
+    # ------------------------------------------------------------------ the case
+    @property
+    def name(self) -> str:
+        return self.case.name
 
     @property
-    def free_dofs(self) -> np.ndarray:
-        """Coordinates not held by a rigid support (all of them unless a shaft says "rigid")."""
-        return np.setdiff1d(np.arange(self.n_dof), self.fixed_dofs)
+    def raw(self) -> dict:
+        """The case as the dict TOML parsing gives (a copy)."""
+        import copy
+        return copy.deepcopy(self._raw)
 
     @property
-    def n_dof(self) -> int:
-        return int(self.offsets[-1])
+    def text(self) -> str:
+        """The case's TOML text: the file's own text when unchanged, else the tables written
+        back (stored in results; resumed jobs compare its hash)."""
+        if self._text is None:
+            import tomli_w
+            self._text = tomli_w.dumps(self._raw)
+        return self._text
 
     @property
-    def gear_names(self) -> list[str]:
-        return [g.name for g in self.case.gears]
+    def folder(self) -> str:
+        """The folder relative references of the case are taken from."""
+        return os.path.dirname(os.path.abspath(self.path)) if self.path else os.getcwd()
 
-    def gear_dofs(self, i: int) -> np.ndarray:
-        """Global indices of gear ``i``'s coordinates."""
-        return np.arange(self.offsets[i], self.offsets[i + 1])
+    def with_changes(self, changes: dict) -> "Model":
+        """A new model with case fields changed.
 
-    def stiffness(self) -> np.ndarray:
-        """Total LTI stiffness ``K_m + K_ff + K_sb`` (eq. 45)."""
-        return self.K_m + self.K_ff + self.K_sb
+        Parameters
+        ----------
+        changes : dict
+            ``{field path: value}``, e.g. ``{"meshes[0].stiffness_per_length": "2 GN/m^2",
+            "gears[pinion].blank.thickness": "25 mm", "damping.modal_ratio": 0.02}``. Values
+            are what the case file would hold (pint strings for quantities). A missing optional
+            table (``damping``, ``operating``) is created.
+        """
+        if not changes:
+            return self
+        raw = self.raw
+        for path in changes:
+            head = path.split(".", 1)[0] if isinstance(path, str) else None
+            if head in ("damping", "operating") and head not in raw:
+                raw[head] = {}
+        raw = set_fields(raw, dict(changes), option="with_changes")
+        return Model(raw, path=self.path, text=None)
 
-    def mesh_dofs(self, contact: MeshContact) -> np.ndarray:
-        i, j = contact.gears
-        return np.concatenate([self.gear_dofs(i), self.gear_dofs(j)])
+    def with_damping(self, damping) -> "Model":
+        """The model with ``[damping] modal_ratio = damping`` (itself when ``damping`` is None).
 
-    def with_orientation(self, orientations) -> "Model":
-        """The same model with the bodies turned to ``orientations`` [rad] (mesh re-assembled)."""
-        orient = np.broadcast_to(np.asarray(orientations, dtype=float), (len(self.bodies),)).copy()
-        K_m, C_m = _assemble_meshes(self.contacts, self.centres, self.bodies, orient,
-                                    self.offsets, self.n_dof)
-        M = _assemble_mass(self.bodies, orient, self.offsets, self.n_dof)
-        return Model(self.case, self.bodies, self.centres, orient, self.offsets, self.contacts,
-                     M, self.K_ff, self.K_sb, K_m, C_m, self.dof_names, self.fixed_dofs)
+        This is the one meaning of ``damping`` in every analysis: the modal damping ratio on
+        every elastic mode, replacing the case's; the mesh damping of eq. 35 is unchanged.
+        """
+        if damping is None:
+            return self
+        from gearsim.case.units import as_si
+        zeta = as_si(damping, "dimensionless", "damping", nonnegative=True)
+        if not zeta < 1:
+            raise CaseError(f"damping = {damping!r}: a modal damping ratio in [0, 1)")
+        if zeta == self.case.modal_damping_ratio:
+            return self
+        return self.with_changes({"damping.modal_ratio": zeta})
 
+    def rigid(self) -> "Model":
+        """The same model with every gear body rigid (6 coordinates each; paper Table 5)."""
+        return self.with_changes({f"gears[{i}].body": {"model": "rigid"}
+                                  for i in range(len(self.case.gears))})
 
-def build_model(case: Case, orientations=None) -> Model:
-    """Assemble the LTI model of ``case`` (rigid or flexible bodies as each gear says)."""
-    case_dir = os.path.dirname(os.path.abspath(case.source)) if case.source else None
-    bodies = [make_body(g, case_dir) for g in case.gears]
-    sizes = [b.n_dof for b in bodies]
-    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-    n = int(offsets[-1])
-    names: list[str] = []
-    for g, b in zip(case.gears, bodies):
-        names += [f"{g.name}.{r}" for r in RIGID_NAMES]
-        names += [f"{g.name}.q{k}" for k in range(b.n_flex)]
-    centres = gear_centres(case)
-    index = {g.name: i for i, g in enumerate(case.gears)}
-    orient = (np.zeros(len(bodies)) if orientations is None
-              else np.broadcast_to(np.asarray(orientations, float), (len(bodies),)).copy())
+    # ------------------------------------------------------------- assembly
+    @property
+    def lti(self):
+        """The assembled LTI model (:class:`gearsim.assembly.lti.LTIModel`, eq. 45; built once)."""
+        if self._lti is None:
+            from gearsim.assembly.lti import build_lti_model
+            self._lti = build_lti_model(self.case)
+        return self._lti
 
-    M = _assemble_mass(bodies, orient, offsets, n)
-    K_ff = np.zeros((n, n))
-    for i, b in enumerate(bodies):
-        dofs = np.arange(offsets[i], offsets[i + 1])
-        scatter_add_kernel(K_ff, np.ascontiguousarray(b.stiffness_matrix(), dtype=float), dofs)
+    def __repr__(self) -> str:
+        gears = ", ".join(g.name for g in self.case.gears)
+        return (f"<gearsim.Model {self.case.name!r}: {len(self.case.gears)} gears ({gears}), "
+                f"{len(self.case.meshes)} meshes, {len(self.case.shafts)} shafts>")
 
-    K_sb = np.zeros((n, n))
-    fixed = []
-    for s in case.shafts:
-        Ks = shaft_stiffness(s)
-        dofs = np.concatenate([np.arange(offsets[index[g]], offsets[index[g]] + 6) for g in s.gears])
-        scatter_add_kernel(K_sb, Ks, dofs)
-        fixed += [int(dofs[k]) for k in shaft_constraints(s)]
-
-    contacts = [lti_mesh_contact(case, m, centres, index) for m in case.meshes]
-    for c, m in zip(contacts, case.meshes):
-        if m.damping_ratio:
-            c.damping_proportional = _proportional_from_ratio(m.damping_ratio, c, bodies, centres)
-    K_m, C_m = _assemble_meshes(contacts, centres, bodies, orient, offsets, n)
-    return Model(case, bodies, centres, orient, offsets, contacts, M, K_ff, K_sb, K_m, C_m, names,
-                 np.array(sorted(set(fixed)), dtype=np.int64))
-
-
-def body_rotation(body, angle: float) -> np.ndarray:
-    """``T`` taking body-axis coordinates ``[R, theta, q_f]`` to global axes for a body turned by
-    ``angle`` about z: ``diag(Rz, Rz, I)``."""
-    T = np.eye(body.n_dof)
-    Rz = rotation_z(angle)
-    T[:3, :3] = Rz
-    T[3:6, 3:6] = Rz
-    return T
-
-
-def _assemble_mass(bodies, orient, offsets, n):
-    """Block-diagonal mass (eq. 43), each body's matrix turned to its orientation."""
-    M = np.zeros((n, n))
-    for i, b in enumerate(bodies):
-        dofs = np.arange(offsets[i], offsets[i + 1])
-        Mb = np.asarray(b.mass_matrix(), dtype=float)
-        if orient[i] != 0.0:
-            T = body_rotation(b, orient[i])
-            Mb = T @ Mb @ T.T
-        scatter_add_kernel(M, np.ascontiguousarray(Mb), dofs)
-    return M
+    # -------------------------------------------------------------- analyses
+    modal = _Analysis("modal", "modal")
+    orientation_study = _Analysis("studies", "orientation_study")
+    convergence_study = _Analysis("studies", "convergence_study")
+    frf = _Analysis("frf", "frf")
+    static_te = _Analysis("static_te", "static_te")
+    dte = _Analysis("dte", "dte")
+    dte_sweep = _Analysis("dte_grid", "dte_sweep")
+    runup = _Analysis("runup", "runup")
+    runup_batch = _Analysis("runup_grid", "runup_batch")
+    hb_sweep = _Analysis("hb_sweep", "hb_sweep")
+    stability = _Analysis("stability", "stability")
+    campbell = _Analysis("campbell", "campbell")
+    study = _Analysis("study", "study")
 
 
-def _assemble_meshes(contacts, centres, bodies, orient, offsets, n):
-    K_m = np.zeros((n, n))
-    C_m = np.zeros((n, n))
-    for c in contacts:
-        i, j = c.gears
-        dofs = np.concatenate([np.arange(offsets[i], offsets[i + 1]),
-                               np.arange(offsets[j], offsets[j + 1])])
-        block = mesh_stiffness_block(c, centres, bodies, orient)
-        scatter_add_kernel(K_m, block, dofs)
-        if c.damping_proportional:
-            scatter_add_kernel(C_m, c.damping_proportional * block, dofs)
-    return K_m, C_m
-
-
-def _proportional_from_ratio(zeta, contact, bodies, centres):
-    """c_d of eq. 35 giving viscous ratio ``zeta`` to the rigid torsional mesh mode.
-
-    ``c_d = 2 zeta / omega_e`` with ``omega_e^2 = k / m_e``, ``1/m_e = r1^2/J1 + r2^2/J2`` and
-    ``r`` the moment arm of the mesh normal about each axis.
-    """
-    i, j = contact.gears
-    p = contact.normals[0]
-    inv_me = 0.0
-    for g in (i, j):
-        u = contact.points.mean(axis=0) - centres[g]
-        arm = abs(u[0] * p[1] - u[1] * p[0])
-        J = bodies[g].mass_matrix()[5, 5]
-        inv_me += arm**2 / J
-    omega_e = np.sqrt(contact.total_stiffness * inv_me)
-    return 2.0 * zeta / omega_e
+#: The analyses of :class:`Model`: method name -> "module.function" in :mod:`gearsim.analyses`.
+ANALYSES = {k: f"{v.module}.{v.name}" for k, v in vars(Model).items() if isinstance(v, _Analysis)}

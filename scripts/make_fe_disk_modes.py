@@ -253,7 +253,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
 
     sys.path.insert(0, ROOT)
-    from gearsim.bodies.fe_modes import content_sha256, write_fe_modes_npz
+    from gearsim.elements.bodies.fe_modes import content_sha256, write_fe_modes_npz
 
     p = DISK3
     geo = {k: p[k] for k in ("outer_radius", "inner_radius", "thickness", "youngs_modulus",

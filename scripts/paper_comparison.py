@@ -18,8 +18,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 from gearsim.case.loader import load_case  # noqa: E402
-from gearsim.modal import read_reference, run_modal  # noqa: E402
-from gearsim.model import build_model  # noqa: E402
+from gearsim.analyses.modal import read_reference, run_modal  # noqa: E402
+from gearsim.assembly.lti import build_lti_model  # noqa: E402
 
 #: assembly -> (case file, FEM column, number of modes compared, the issue's target)
 ASSEMBLIES = {
@@ -40,7 +40,7 @@ def compare(name: str):
     if not os.path.exists(path):
         return None
     case = load_case(path)
-    result = run_modal(build_model(case), n_modes=n)
+    result = run_modal(build_lti_model(case), n_modes=n)
     ref = case.reference
     mbd = read_reference(ref)["values"]
     import csv

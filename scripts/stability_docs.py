@@ -30,11 +30,11 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from gearsim.campbell import campbell  # noqa: E402
+from gearsim.analyses.campbell import campbell  # noqa: E402
 from gearsim.case.loader import load_case  # noqa: E402
-from gearsim.stability import (VARIATION, _projection, parameter_axis, speed_axis,  # noqa: E402
+from gearsim.analyses.stability import (VARIATION, _projection, parameter_axis, speed_axis,  # noqa: E402
                                stability_chart)
-from gearsim.perturbation import first_order_regions  # noqa: E402
+from gearsim.analyses.perturbation import first_order_regions  # noqa: E402
 from solvers.floquet import floquet_ltv  # noqa: E402
 
 CASE = os.path.join(ROOT, "cases", "paper", "assembly_III_ltv.toml")

@@ -4,11 +4,11 @@ null space."""
 import numpy as np
 import pytest
 
-from gearsim.bodies.base import point_jacobian, rigid_flexible_mass, skew
-from gearsim.bodies.rigid import RigidBody
+from gearsim.elements.bodies.base import point_jacobian, rigid_flexible_mass, skew
+from gearsim.elements.bodies.rigid import RigidBody
 from gearsim.case.loader import load_case, loads_case
-from gearsim.kernels.mesh_kernels import mesh_rows_kernel, scatter_add_kernel, weighted_gram_kernel
-from gearsim.model import build_model
+from gearsim.elements.mesh.mesh_kernels import mesh_rows_kernel, scatter_add_kernel, weighted_gram_kernel
+from gearsim.assembly.lti import build_lti_model
 
 from conftest import MINIMAL_PAIR, case_path
 
@@ -103,7 +103,7 @@ def test_rigid_body_mass_matches_quadrature():
 
 @pytest.mark.parametrize("name", ["assembly_I", "assembly_III", "assembly_V", "assembly_VI"])
 def test_global_matrices_symmetric_psd(name):
-    model = build_model(load_case(case_path("paper", f"{name}.toml")))
+    model = build_lti_model(load_case(case_path("paper", f"{name}.toml")))
     for A in (model.M, model.K_m, model.K_sb, model.K_ff, model.stiffness()):
         assert np.allclose(A, A.T, rtol=0, atol=1e-12 * max(1.0, np.abs(A).max()))
     assert np.linalg.eigvalsh(model.M).min() > 0
@@ -117,9 +117,9 @@ def test_null_space_of_the_paper_pair_is_the_free_rotation():
     from gearsim.case.spec import with_rigid_bodies
     from solvers.eigen import undamped_modes
     case = load_case(case_path("paper", "assembly_I.toml"))
-    flexible = build_model(case)
+    flexible = build_lti_model(case)
     assert undamped_modes(flexible.stiffness(), flexible.M).n_rigid == 1
-    model = build_model(with_rigid_bodies(case))
+    model = build_lti_model(with_rigid_bodies(case))
     K = model.stiffness()
     ev, vec = np.linalg.eigh(K)
     null = ev < 1e-9 * ev.max()
@@ -139,10 +139,10 @@ def test_null_space_of_free_gears():
     eigenvalue k Gamma^3 / 12 * |dg/ds|^2 = 2 k Gamma^3 / 12 (dg/ds = -p_y on thx of each gear),
     and the first k Gamma |g|^2 with |g|^2 = 2 + r1^2 + r2^2 (Ry and Rz-rotation arms)."""
     text = MINIMAL_PAIR.split("[[shafts]]")[0] + "[[meshes]]" + MINIMAL_PAIR.split("[[meshes]]")[1]
-    point = build_model(loads_case(text + "quadrature_points = 1\n"))
+    point = build_lti_model(loads_case(text + "quadrature_points = 1\n"))
     ev = np.linalg.eigvalsh(point.K_m)
     assert np.sum(np.abs(ev) < 1e-9 * ev.max()) == 11
-    line = build_model(loads_case(text))
+    line = build_lti_model(loads_case(text))
     ev = np.linalg.eigvalsh(line.K_m)
     assert np.sum(np.abs(ev) < 1e-9 * ev.max()) == 10
     k, gamma, r1, r2 = 1e9, 6.25e-3, 0.0894, 0.080

@@ -1,9 +1,9 @@
-"""Campbell diagram (gearsim.campbell, gearsim campbell).
+"""Campbell diagram (gearsim.analyses.campbell, gearsim campbell).
 
 References: analytic crossing speeds n = 60 f_i / (k c) of constant mode lines with order lines
 (mesh: c = z1 |r1|, shaft: c = |r_g|); the travelling-wave splitting f_b +- n f_g of an isolated
 rotating disk pair (Tobias & Arnold 1957) for plate modes that neither the spur mesh nor the
-hub couples; the rotating mesh stiffness of gearsim.pseudo_forces (shapes evaluated at the
+hub couples; the rotating mesh stiffness of gearsim.assembly.rotation (shapes evaluated at the
 turned body angle: a different code path) for the stationary-frame transform; a constructed
 two-mode system with an exact crossing (uncoupled) and a veering (coupled).
 """
@@ -17,15 +17,15 @@ import os
 import numpy as np
 import pytest
 
-from gearsim.campbell import (campbell, mac, pair_rotation, rotation_generator, speed_modes,
+from gearsim.analyses.campbell import (campbell, mac, pair_rotation, rotation_generator, speed_modes,
                               track_modes)
 from gearsim.case.loader import loads_case
 from gearsim.cli import main
 from gearsim.errors import CaseError
-from gearsim.modal import run_modal
-from gearsim.model import build_model
-from gearsim.pseudo_forces import body_angles, rotating_mesh_stiffness
-from gearsim.tv_mesh import TimeVaryingMesh
+from gearsim.analyses.modal import run_modal
+from gearsim.assembly.lti import build_lti_model
+from gearsim.assembly.rotation import body_angles, rotating_mesh_stiffness
+from gearsim.elements.mesh.time_varying import TimeVaryingMesh
 
 from conftest import case_path
 from test_stability_chart import RIGID_LTV
@@ -42,12 +42,12 @@ SPUR_PLATES = RIGID_LTV.replace(
 
 @pytest.fixture(scope="module")
 def rigid_model():
-    return build_model(loads_case(RIGID_LTV))
+    return build_lti_model(loads_case(RIGID_LTV))
 
 
 @pytest.fixture(scope="module")
 def plate_model():
-    return build_model(loads_case(SPUR_PLATES))
+    return build_lti_model(loads_case(SPUR_PLATES))
 
 
 def _helical_small(n_circ=5):
@@ -92,11 +92,11 @@ def test_rotation_terms_leave_rigid_gears_unchanged(rigid_model):
 
 def test_stationary_frame_transform_makes_the_rotating_mesh_constant():
     """Helical assembly III bodies (plates, n_radial 2, n_circumferential 5): with q = T p the
-    rotating mesh stiffness of gearsim.pseudo_forces (shapes at the turned body angle) becomes
+    rotating mesh stiffness of gearsim.assembly.rotation (shapes at the turned body angle) becomes
     the fixed one, T^T K_m^rot(theta) T = K_m^fixed(theta), to 1e-12 of its size, while K_m^rot
     itself differs from K_m^fixed by O(1); K_ff is invariant under T (1e-12)."""
     case = _helical_small()
-    model = build_model(case)
+    model = build_lti_model(case)
     tvm = TimeVaryingMesh(case, case.meshes[0], model.centres, None, "midpoint")
     th = np.array([0.013, 0.4, 1.7])
     Kr = rotating_mesh_stiffness(model, tvm, th, True)
@@ -188,13 +188,13 @@ def test_rotation_terms_are_refused_where_the_frame_change_is_not_exact():
     """Even n_circumferential (sin 4b without cos 4b) and holed blanks: a one-line CaseError
     naming the field."""
     with pytest.raises(CaseError, match=r"n_circumferential = 8: .*odd n_circumferential"):
-        rotation_generator(build_model(_helical_small(8)))
+        rotation_generator(build_lti_model(_helical_small(8)))
     holed = SPUR_PLATES.replace(
         'thickness = "3 mm" }\nbody = { model = "plate", n_radial = 2, n_circumferential = 7 }',
         'thickness = "3 mm", holes = [{ radial_position = "25 mm", radius = "5 mm" }] }\n'
         'body = { model = "plate", n_radial = 2, n_circumferential = 7 }', 1)
     with pytest.raises(CaseError, match=r"gears\[pinion\]\.blank\.holes"):
-        rotation_generator(build_model(loads_case(holed)))
+        rotation_generator(build_lti_model(loads_case(holed)))
 
 
 def test_cli_json_and_plot(tmp_path, capsys):

@@ -220,7 +220,7 @@ def test_random_cases_never_traceback(edits):
         assert exc.problems and all(isinstance(p, str) and p for p in exc.problems)
         return
     import numpy as np
-    from gearsim.model import build_model
-    from gearsim.modal import run_modal
-    result = run_modal(build_model(case))
+    from gearsim.assembly.lti import build_lti_model
+    from gearsim.analyses.modal import run_modal
+    result = run_modal(build_lti_model(case))
     assert np.all(np.isfinite(result.frequencies_hz))

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from gearsim.case.loader import loads_case
-from gearsim.modal import run_modal
-from gearsim.model import build_model
+from gearsim.analyses.modal import run_modal
+from gearsim.assembly.lti import build_lti_model
 from solvers.eigen import undamped_modes
 
 RO, RI, T, RHO = 0.0894, 0.01998, 0.00625, 7800.0
@@ -54,7 +54,7 @@ youngs_modulus = "201 GPa"
 density = "7800 kg/m^3"
 poisson_ratio = 0.28
 '''
-    return build_model(loads_case(head + g + m))
+    return build_lti_model(loads_case(head + g + m))
 
 
 def freqs(model, keep=None):

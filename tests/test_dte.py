@@ -1,8 +1,8 @@
-"""Steady-state DTE (gearsim.dte, gearsim.dynamic_system, gearsim dte).
+"""Steady-state DTE (gearsim.analyses.dte, gearsim.assembly.reduction, gearsim dte).
 
 References: the assembled periodic system (mesh-force rows), the three integrators against
 each other, an independent harmonic-balance solve of the same PeriodicSystem (solvers.hb), the
-quasi-static solution K(tau)^-1 F(tau) and the loaded static TE of gearsim.static_te (active-set
+quasi-static solution K(tau)^-1 F(tau) and the loaded static TE of gearsim.analyses.static_te (active-set
 solver, physical coordinates, driven gear held), the torque balance W = T / r_b of a rigid pair,
 the nonlinear harmonic balance (AFT) for the NLTV contact loss, and the LTV model where no
 contact is lost.
@@ -19,13 +19,13 @@ import pytest
 
 from gearsim.case.loader import load_case, loads_case
 from gearsim.cli import main
-from gearsim.dte import DTEFailed, run_dte
-from gearsim.dynamic_system import _mesh_rows, gear_system
+from gearsim.analyses.dte import DTEFailed, run_dte
+from gearsim.assembly.reduction import _mesh_rows, gear_system
 from gearsim.errors import CaseError
-from gearsim.model import build_model
-from gearsim.periodic_model import build_periodic_system
-from gearsim.results import load_result
-from gearsim.static_te import loaded_static_te
+from gearsim.assembly.lti import build_lti_model
+from gearsim.assembly.periodic import build_periodic_system
+from gearsim.results.io import load_result
+from gearsim.analyses.static_te import loaded_static_te
 from solvers.hb import HarmonicBasis, solve_hb, solve_ltv
 
 from conftest import case_path, need_cvode
@@ -44,7 +44,7 @@ def dte_harmonics(result, mesh, H):
 def iii():
     """Assembly III LTV at 3000 rpm, 100 N m, 10 % modal damping, modes below 10 kHz (29 of
     91: keeps the runs short; every comparison below uses this same system)."""
-    model = build_model(load_case(ASSEMBLY_III))
+    model = build_lti_model(load_case(ASSEMBLY_III))
     return gear_system(model, 3000 / RPM, 100.0, damping=0.1, max_frequency=1e4)
 
 
@@ -65,7 +65,7 @@ def test_mesh_force_rows_match_the_assembled_system():
     mode comes from the eigensolver, accurate to ~1e-10)."""
     rng = np.random.default_rng(1)
     for path in (ASSEMBLY_III, SPUR):
-        model = build_model(load_case(path))
+        model = build_lti_model(load_case(path))
         gs = gear_system(model, 3000 / RPM, 100.0)
         full = gs.full
         a, b, _ = _mesh_rows(model, full, gs.info["include"], 1, None, "midpoint")["mesh1"]
@@ -80,7 +80,7 @@ def test_mesh_force_rows_match_the_assembled_system():
         np.testing.assert_allclose(a @ x - b, gen - fe, rtol=0,
                                    atol=1e-12 * np.abs(gen).max())
         assert gs.n_rigid == 1
-    iii = gear_system(build_model(load_case(ASSEMBLY_III)), 3000 / RPM, 100.0)
+    iii = gear_system(build_lti_model(load_case(ASSEMBLY_III)), 3000 / RPM, 100.0)
     assert iii.output_torque_nominal == pytest.approx(88.0, rel=1e-12)
     assert iii.output_torque == pytest.approx(100.0 * 80.0 / 89.4, rel=1e-9)
 
@@ -134,10 +134,10 @@ def test_quasi_static_limit_is_the_loaded_static_te():
     the quasi-static one by about 2 zeta r + r^2. Checked: harmonics h = 0..3 within twice that
     (with f_n the lowest mode) of the quasi-static K(tau)^-1 F(tau) ones; the trace within twice
     the bound of the highest harmonic (r = 8 f / f_n: 1.1e-2) of the peak-to-peak, both against
-    K(tau)^-1 F(tau) at every sample and against gearsim.static_te's loaded STE at the samples
+    K(tau)^-1 F(tau) at every sample and against gearsim.analyses.static_te's loaded STE at the samples
     whose cell contains no one/two-pair switch (there the line mesh's cell average differs from
     the point value: samples 3 and 14). The dynamic factor is within the same bound of 1."""
-    model = build_model(load_case(ASSEMBLY_III))
+    model = build_lti_model(load_case(ASSEMBLY_III))
     speed, zeta, n = 3 / RPM, 0.02, 17
     gs = gear_system(model, speed, 100.0, damping=zeta, samples=n)
     r = run_dte(None, system=gs, backend="newmark", steps_per_period=2048, tol=1e-8,
@@ -166,7 +166,7 @@ def test_rigid_pair_dynamic_factor_is_one_at_quasi_static_speed():
     35.24 mm (1e-9). At 6 rpm (mesh 2.5 Hz, highest stiffness harmonic 15 against the lowest mode
     1767 Hz: r = 0.021) with 5 % damping the dynamic factor is 1 within 2 (2 zeta r + r^2) =
     5e-3 (newmark, 512 steps per period)."""
-    model = build_model(load_case(SPUR))
+    model = build_lti_model(load_case(SPUR))
     speed = 6 / RPM
     gs = gear_system(model, speed, 150.0, damping=0.05)
     rb = 3e-3 * 25 * math.cos(math.radians(20)) / 2
@@ -195,7 +195,7 @@ def test_nonlinear_contact_loss_at_light_load_only():
     c_d <K_m>) within 2.5 % of the DTE peak-to-peak: the springs interpolate k(tau) linearly
     between the 32 samples, the linear model trigonometrically, which differ by O(1/n) around
     the one/two-pair jumps (measured 1.4 %; 0.6 % with 64 samples)."""
-    model = build_model(load_case(SPUR))
+    model = build_lti_model(load_case(SPUR))
     speed = 18000 / RPM
     light = gear_system(model, speed, 20.0, nonlinear=True, damping=0.05)
     r = run_dte(None, system=light, backend="newmark", steps_per_period=1024, tol=1e-7,
@@ -215,7 +215,7 @@ def test_nonlinear_contact_loss_at_light_load_only():
     # NLTV = LTV where no contact is lost; the case's mesh damping is replaced by modal
     # damping because the springs carry c_d k(tau) and the LTV mesh the constant c_d <K_m>
     text = open(SPUR).read().replace("damping_ratio = 0.05\n", "")
-    undamped = build_model(loads_case(text))
+    undamped = build_lti_model(loads_case(text))
     nl = run_dte(undamped, speed, 150.0, nonlinear=True, backend="newmark",
                  steps_per_period=512, tol=1e-7, damping=0.08, progress=False)
     lin = run_dte(undamped, speed, 150.0, backend="newmark", steps_per_period=512, tol=1e-7,
@@ -230,7 +230,7 @@ def test_rotation_terms_vanish_for_rigid_gears_and_are_refused_where_unsupported
     """--rotation-terms on rigid gears: the pseudo-forces Q* of eq. 16 vanish, so the steady
     state equals the one without them (1e-12 of the DTE). With nonlinear springs on flexible
     bodies build_periodic_system refuses, and so does run_dte (one-line CaseError)."""
-    model = build_model(load_case(SPUR))
+    model = build_lti_model(load_case(SPUR))
     kw = dict(backend="newmark", steps_per_period=128, tol=1e-7, damping=0.1, progress=False)
     a = run_dte(model, 9000 / RPM, 150.0, rotation_terms=True, **kw)
     b = run_dte(model, 9000 / RPM, 150.0, **kw)
@@ -251,7 +251,7 @@ def test_failures_say_where_and_what_to_try():
     with pytest.raises(CaseError, match="--damping") as info:
         run_dte(load_case(ASSEMBLY_III), progress=False)
     assert "\n" not in str(info.value)
-    model = build_model(load_case(SPUR))
+    model = build_lti_model(load_case(SPUR))
     gs = gear_system(model, 9000 / RPM, 150.0, damping=0.05)
     gs.system.C = -gs.system.C - np.diag(2 * 0.3 * 2 * np.pi * gs.frequencies_hz)
     from solvers.ode import cvode_available

@@ -6,8 +6,8 @@ import numpy as np
 
 from gearsim.case.loader import load_case
 from gearsim.cli import main
-from gearsim.dte import run_dte
-from gearsim.results import load_result
+from gearsim.analyses.dte import run_dte
+from gearsim.results.io import load_result
 
 from conftest import case_path
 

@@ -46,8 +46,8 @@ def test_elastic_hub_plate_tends_to_clamped():
     springs recover the clamped hub (within 0.3 % at 10 radial functions, the remaining gap being
     the Ritz basis's, which must represent the clamped edge through the springs)."""
     from gearsim.case.loader import load_case
-    from gearsim.modal import lti_modes
-    from gearsim.model import build_model
+    from gearsim.analyses.modal import lti_modes
+    from gearsim.assembly.lti import build_lti_model
 
     from conftest import case_path
     case = load_case(case_path("paper", "assembly_I.toml"))
@@ -55,7 +55,7 @@ def test_elastic_hub_plate_tends_to_clamped():
     def freqs(**body):
         gears = tuple(replace(g, body=replace(g.body, n_radial=10, n_circumferential=5, **body))
                       for g in case.gears)
-        return lti_modes(build_model(replace(case, gears=gears)), 14).frequencies_hz
+        return lti_modes(build_lti_model(replace(case, gears=gears)), 14).frequencies_hz
 
     clamped = freqs()
     stiff = freqs(hub="elastic", hub_stiffness=(1e13, 1e9))

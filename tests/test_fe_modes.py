@@ -13,7 +13,7 @@ import scipy.linalg as sl
 from scipy.optimize import brentq
 from scipy.special import iv, jv, kv, yv
 
-from gearsim.bodies.fe_modes import (FEModalMassWarning, FEModesBody, content_sha256,
+from gearsim.elements.bodies.fe_modes import (FEModalMassWarning, FEModesBody, content_sha256,
                                      load_fe_modes_npz, write_fe_modes_npz)
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

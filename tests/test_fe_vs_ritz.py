@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import scipy.linalg as sl
 
-plate = pytest.importorskip("gearsim.bodies.plate")
-from gearsim.bodies.fe_modes import FEModesBody  # noqa: E402
+plate = pytest.importorskip("gearsim.elements.bodies.plate")
+from gearsim.elements.bodies.fe_modes import FEModesBody  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SHIPPED = os.path.join(ROOT, "cases", "fe", "disk3_modes.npz")
@@ -55,10 +55,10 @@ def test_fe_body_case_matches_ritz_body_case():
     them the FE basis has run out of modes, so they are not compared."""
     import os
     from gearsim.case.loader import load_case
-    from gearsim.modal import run_modal
-    from gearsim.model import build_model
+    from gearsim.analyses.modal import run_modal
+    from gearsim.assembly.lti import build_lti_model
     root = os.path.join(os.path.dirname(__file__), "..", "cases", "fe")
-    fe = run_modal(build_model(load_case(os.path.join(root, "disk3_on_shaft.toml"))), 12)
-    ritz = run_modal(build_model(load_case(os.path.join(root, "disk3_plate.toml"))), 12)
+    fe = run_modal(build_lti_model(load_case(os.path.join(root, "disk3_on_shaft.toml"))), 12)
+    ritz = run_modal(build_lti_model(load_case(os.path.join(root, "disk3_plate.toml"))), 12)
     assert np.allclose(fe.frequencies_hz, ritz.frequencies_hz, rtol=0.01)
     assert all("FE mode" in lab for lab in fe.labels[3:12])

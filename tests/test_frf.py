@@ -7,8 +7,8 @@ import pytest
 
 from gearsim.case.loader import load_case, loads_case
 from gearsim.errors import CaseError
-from gearsim.frf import GearPoint, parse_point, run_frf
-from gearsim.model import build_model
+from gearsim.analyses.frf import GearPoint, parse_point, run_frf
+from gearsim.assembly.lti import build_lti_model
 
 from conftest import MINIMAL_PAIR, case_path
 
@@ -17,7 +17,7 @@ FREQS = np.linspace(20.0, 3000.0, 301)
 
 @pytest.fixture(scope="module")
 def model_I():
-    return build_model(load_case(case_path("paper", "assembly_I.toml")))
+    return build_lti_model(load_case(case_path("paper", "assembly_I.toml")))
 
 
 def test_modal_superposition_equals_direct_solve(model_I):
@@ -50,7 +50,7 @@ def test_single_gear_lateral_closed_form():
     """A rigid gear on a lateral spring, force at its centre along x: H = 1 / (k - w^2 m +
     2 i zeta w_n w m) with w_n = sqrt(k/m). Tolerance 1e-10 (round-off)."""
     text = MINIMAL_PAIR.split("[[meshes]]")[0]
-    model = build_model(loads_case(text))
+    model = build_lti_model(loads_case(text))
     m = model.bodies[0].mass
     k = 9.43e6
     wn = math.sqrt(k / m)

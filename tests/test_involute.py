@@ -2,7 +2,7 @@
 
 Every reference value is computed here from the gear data by the textbook/ISO 21771 route
 (radii -> path of contact -> contact ratios; tooth thickness on a circle; classical undercut
-limit; field-of-action corner analysis), not through ``gearsim.geometry``.
+limit; field-of-action corner analysis), not through ``gearsim.elements.geometry``.
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ from hypothesis import strategies as st
 from scipy.optimize import brentq
 
 from gearsim.errors import CaseError
-from gearsim.geometry import GearGeometry, GearPair
-from gearsim.kernels.contact_kernels import contact_moments_kernel, contact_segments_kernel
+from gearsim.elements.geometry import GearGeometry, GearPair
+from gearsim.elements.geometry.contact_kernels import contact_moments_kernel, contact_segments_kernel
 
 D = math.radians
 MM = 1e-3

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from gearsim.case.loader import loads_case
-from gearsim.mesh import mesh_rows
-from gearsim.model import build_model
+from gearsim.elements.mesh.lti import mesh_rows
+from gearsim.assembly.lti import build_lti_model
 
 from conftest import case_path
 
@@ -20,7 +20,7 @@ def test_shifted_pair_moment_arms_are_the_base_radii():
     text = open(case_path("spur_pair_involute.toml")).read()
     text = text.replace("profile_shift = -0.25", "profile_shift = 0.1")
     case = loads_case(text, source=case_path("spur_pair_involute.toml"))
-    model = build_model(case)
+    model = build_lti_model(case)
     G = mesh_rows(model.contacts[0], model.centres, model.bodies, model.orientations)
     g1, g2 = case.gears
     rb1 = 0.5 * g1.teeth * g1.module * math.cos(g1.pressure_angle)

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from gearsim.geometry import (ConstantStiffness, GearGeometry, GearPair, IsoStiffness, MeshSite,
+from gearsim.elements.geometry import (ConstantStiffness, GearGeometry, GearPair, IsoStiffness, MeshSite,
                               TabulatedStiffness, compound_mesh_phase, iso6336_tooth_stiffness,
                               mesh_cycle_position, reference_rotation, relative_mesh_phase,
                               slice_contact_lines)

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from gearsim.case.loader import load_case
-from gearsim.model import build_model
-from gearsim.studies import orientation_study
+from gearsim.assembly.lti import build_lti_model
+from gearsim.analyses.studies import orientation_study
 
 from conftest import case_path
 
@@ -23,7 +23,7 @@ def complete_basis(name, n_circumferential=9):
     case = load_case(case_path("paper", f"{name}.toml"))
     gears = tuple(replace(g, body=replace(g.body, n_circumferential=n_circumferential))
                   for g in case.gears)
-    return build_model(replace(case, gears=gears))
+    return build_lti_model(replace(case, gears=gears))
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +53,7 @@ def test_holed_gear_period_is_the_hole_pattern(holed):
 def test_only_the_holed_gears_modes_move(holed):
     """Modes whose kinetic energy sits mostly (> 90 %) in the holed gear 1 move with theta*,
     those mostly in the undrilled gear 2 stay put to within 0.1 %."""
-    from gearsim.modal import energy_shares, lti_modes
+    from gearsim.analyses.modal import energy_shares, lti_modes
     th = np.radians(np.arange(0.0, 61.0, 10.0))
     study = orientation_study(holed, th, n_modes=20)
     modes = lti_modes(holed, 20)
@@ -68,6 +68,6 @@ def test_only_the_holed_gears_modes_move(holed):
 
 
 def test_even_basis_warns():
-    model = build_model(load_case(case_path("paper", "assembly_II.toml")))
+    model = build_lti_model(load_case(case_path("paper", "assembly_II.toml")))
     with pytest.warns(UserWarning, match="not rotation-invariant"):
         orientation_study(model, [0.0, 0.1], n_modes=4)

@@ -21,15 +21,15 @@ import numpy as np
 import pytest
 
 from gearsim.case.loader import load_case
-from gearsim.modal import run_modal
-from gearsim.model import build_model
+from gearsim.analyses.modal import run_modal
+from gearsim.assembly.lti import build_lti_model
 
 from conftest import case_path
 
 
 def modal(name, n=20):
     case = load_case(case_path("paper", f"{name}.toml"))
-    return run_modal(build_model(case), n_modes=n)
+    return run_modal(build_lti_model(case), n_modes=n)
 
 
 @pytest.fixture(scope="module")

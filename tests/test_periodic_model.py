@@ -1,6 +1,6 @@
-"""The gear model as a PeriodicSystem (gearsim.periodic_model).
+"""The gear model as a PeriodicSystem (gearsim.assembly.periodic).
 
-References: the LTI model of build_model (the time average, exactly for line meshes), the
+References: the LTI model of build_lti_model (the time average, exactly for line meshes), the
 loaded static TE solver (a different code path: active set, not the sampled kernels), hand
 values of the transmission-error row (base radii, mesh normal), hand-computed common periods
 and mesh harmonics from tooth counts, the reverse-idler phase closed form (0 for an odd, 1/2 for
@@ -19,11 +19,11 @@ import pytest
 
 from gearsim.case.loader import load_case, loads_case
 from gearsim.errors import CaseError
-from gearsim.model import build_model
-from gearsim.periodic_model import (build_periodic_system, normal_backlash,
+from gearsim.assembly.lti import build_lti_model
+from gearsim.assembly.periodic import (build_periodic_system, normal_backlash,
                                     point_displacement_map)
-from gearsim.static_te import loaded_static_te
-from gearsim.tv_mesh import TimeVaryingMesh, mesh_stiffness
+from gearsim.analyses.static_te import loaded_static_te
+from gearsim.elements.mesh.time_varying import TimeVaryingMesh, mesh_stiffness
 
 from conftest import ROOT, case_path
 from test_tv_mesh import spur_case
@@ -46,7 +46,7 @@ def test_time_average_is_the_lti_model_for_line_meshes():
     spread by one pair, K_m / 1.6 (1e-9); M is the LTI one; the base frequency is the mesh frequency 50 x 3000 rpm = 2500 Hz. With
     nonlinear=True on the averaged case the mesh leaves K_samples and the linearised springs
     restore it exactly: K_samples + B^T diag(<k>) B = LTI (1e-12)."""
-    lti = build_model(load_case(case_path("paper", "assembly_III.toml")))
+    lti = build_lti_model(load_case(case_path("paper", "assembly_III.toml")))
     K0 = lti.stiffness()
     ltv = build_periodic_system(load_case(case_path("paper", "assembly_III_ltv.toml")), samples=20)
     assert ltv.omega / (2 * math.pi) == pytest.approx(2500.0, rel=1e-12)
@@ -67,9 +67,9 @@ def test_involute_time_average_and_te_force_match_static_te():
     of K(tau) is the LTI stiffness to the sampling bound of the single/double-pair switching
     (1/(N S) of one full-face line, N = 32 samples, S = 8 sub-samples). At 3000 N m every slice
     stays in contact, so holding the driven gear and solving K(tau) q = F(tau) sample by sample
-    gives the loaded STE of gearsim.static_te (active-set solver) on the dte output, 1e-9."""
+    gives the loaded STE of gearsim.analyses.static_te (active-set solver) on the dte output, 1e-9."""
     case = load_case(case_path("spur_pair_involute.toml"))
-    model = build_model(case)
+    model = build_lti_model(case)
     ps = build_periodic_system(model, torque=3000.0, samples=32, subsamples=8, rule="gauss",
                                include=("stiffness_variation", "load"))
     K0 = model.stiffness()
@@ -97,7 +97,7 @@ def test_output_rows_against_hand_values():
     symmetric tilt terms, 1e-9); the bearing rows are the direct shaft stiffnesses (exact); a body
     point's displacement map gives r (-sin b, cos b, 0) for a unit rotation (1e-12)."""
     case = spur_case()
-    model = build_model(case)
+    model = build_lti_model(case)
     ps = build_periodic_system(model, samples=16, include=("stiffness_variation",))
     row = ps.outputs["dte:mesh1"][0]
     p = np.array([math.sin(math.radians(20)), math.cos(math.radians(20)), 0.0])
@@ -190,7 +190,7 @@ def test_two_stage_reducer_common_period():
     assert ps.omega / (2 * math.pi) == pytest.approx(50.0, rel=1e-12)
     assert ps.info["mesh_frequencies_hz"]["mesh1"] == pytest.approx(400.0, rel=1e-12)
     assert ps.info["mesh_frequencies_hz"]["mesh2"] == pytest.approx(250.0, rel=1e-12)
-    model = build_model(case)
+    model = build_lti_model(case)
     d1, d4 = model.gear_dofs(0), model.gear_dofs(3)
     K = ps.K_samples
     for dofs, shift in ((d1, 5), (d4, 8)):
@@ -208,7 +208,7 @@ def test_nonlinear_springs_reproduce_the_linear_mesh():
     the same eq. 12 force (1e-9); the backlash is the case's 100 um. The geometric backlash of a
     centre distance opened by 0.1 mm is 2 da sin(alpha_wt) to first order (1 %)."""
     case = load_case(case_path("spur_pair_involute.toml"))
-    model = build_model(case)
+    model = build_lti_model(case)
     lin = build_periodic_system(model, samples=16, torque=0.0)
     nl = build_periodic_system(model, samples=16, torque=0.0, nonlinear=True)
     s = nl.nonlinear
@@ -227,7 +227,7 @@ def test_nonlinear_springs_reproduce_the_linear_mesh():
     text = open(case_path("spur_pair_involute.toml")).read().replace(
         'backlash = "100 um"', 'center_distance = "97.6 mm"')
     open_case = loads_case(text)
-    m2 = build_model(open_case)
+    m2 = build_lti_model(open_case)
     t2 = TimeVaryingMesh(open_case, open_case.meshes[0], m2.centres)
     assert normal_backlash(t2) == pytest.approx(
         2 * 0.1 * MM * math.sin(t2.pair.working_pressure_angle), rel=1e-2)

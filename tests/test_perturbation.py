@@ -1,4 +1,4 @@
-"""First-order perturbation estimate of the parametric instability regions (gearsim.perturbation).
+"""First-order perturbation estimate of the parametric instability regions (gearsim.analyses.perturbation).
 
 References: Mathieu's characteristic values (scipy.special.mathieu_a / mathieu_b) for the
 primary tongue of a Hill equation built as a PeriodicSystem; Floquet multipliers of the reduced
@@ -20,9 +20,9 @@ from scipy.optimize import brentq, minimize_scalar
 from scipy.special import mathieu_a, mathieu_b
 
 from gearsim.case.loader import load_case
-from gearsim.model import build_model
-from gearsim.periodic_model import build_periodic_system
-from gearsim.perturbation import (first_order_regions, growth_rate, half_width,
+from gearsim.assembly.lti import build_lti_model
+from gearsim.assembly.periodic import build_periodic_system
+from gearsim.analyses.perturbation import (first_order_regions, growth_rate, half_width,
                                   modal_projection)
 from solvers.floquet import find_boundaries, floquet_ltv, monodromy
 from solvers.periodic import PeriodicSystem
@@ -37,7 +37,7 @@ def projection(tmp_path_factory):
     """The rigid spur pair's LTV system on its 5 lowest elastic modes (modes 2..6)."""
     path = tmp_path_factory.mktemp("pert") / "rigid.toml"
     path.write_text(RIGID_LTV)
-    model = build_model(load_case(str(path)))
+    model = build_lti_model(load_case(str(path)))
     system = build_periodic_system(model, include=("stiffness_variation",))
     return modal_projection(system, 5, free_dofs=model.free_dofs)
 

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from numpy.polynomial import Polynomial, legendre
 
-from gearsim.bodies.base import rigid_flexible_mass
-from gearsim.bodies.plate import (AnnularPlateBody, ModeLabel, PointMass, RingMass,
+from gearsim.elements.bodies.base import rigid_flexible_mass
+from gearsim.elements.bodies.plate import (AnnularPlateBody, ModeLabel, PointMass, RingMass,
                                   annulus_rule, circumferential_orders, disk_rule,
                                   radial_recurrence)
-from gearsim.kernels.plate_kernels import (circumferential_functions_kernel,
+from gearsim.elements.bodies.plate_kernels import (circumferential_functions_kernel,
                                            kirchhoff_curvatures_kernel, mindlin_strains_kernel,
                                            orthonormal_polynomials_kernel,
                                            radial_functions_kernel, weighted_gram_kernel)

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from scipy import linalg, optimize, special
 
-from gearsim.bodies.plate import AnnularPlateBody, RingMass
+from gearsim.elements.bodies.plate import AnnularPlateBody, RingMass
 
 # the paper's gear blank (Table 1, CASES.md section 1.2) and the Table 10 disks (t = 6.35 mm)
 RO, RI, T_GEAR, T_DISK = 0.0894, 0.01998, 0.00625, 0.00635

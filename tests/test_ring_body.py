@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import scipy.linalg as sl
 
-from gearsim.bodies.base import rigid_flexible_mass
-from gearsim.bodies.ring import RingBody
+from gearsim.elements.bodies.base import rigid_flexible_mass
+from gearsim.elements.bodies.ring import RingBody
 
 E, NU, RHO = 201e9, 0.28, 7800.0
 E_PLATE = E / (1.0 - NU**2)
@@ -266,7 +266,7 @@ def test_rigid_motions_are_strain_free_and_excluded_from_basis():
     in place of the basis have eps = kappa = 0 (round-off 1e-12 / R); K has a zero rigid
     block and a positive-definite flexible block; the flexible basis is mass-orthogonal to the
     rigid motions (coupling < 1e-12 m)."""
-    from gearsim.bodies.ring import RingBasisFunction
+    from gearsim.elements.bodies.ring import RingBasisFunction
     body = ring2(n_max=6)
     rigid = [RingBasisFunction(1, "rigid", "cos", 1.0, 0.0, 0.0, -1.0),
              RingBasisFunction(1, "rigid", "sin", 0.0, 1.0, 1.0, 0.0),

@@ -1,4 +1,4 @@
-"""Rotating flexible bodies under a stationary mesh (gearsim.pseudo_forces, §3.3, §9, eq. 16).
+"""Rotating flexible bodies under a stationary mesh (gearsim.assembly.rotation, §3.3, §9, eq. 16).
 
 References: symmetry (an axisymmetric body's frozen frequencies cannot depend on its rotation;
 three equal holes at 120 deg repeat every 120 deg), the closed-form pseudo-force of a toy body
@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from gearsim.case.loader import loads_case
-from gearsim.model import build_model
-from gearsim.periodic_model import build_periodic_system
-from gearsim.pseudo_forces import (frozen_frequencies, pseudo_force, pseudo_force_matrix,
+from gearsim.assembly.lti import build_lti_model
+from gearsim.assembly.periodic import build_periodic_system
+from gearsim.assembly.rotation import (frozen_frequencies, pseudo_force, pseudo_force_matrix,
                                    rotating_mesh_stiffness, rotation_period)
-from gearsim.tv_mesh import TimeVaryingMesh
+from gearsim.elements.mesh.time_varying import TimeVaryingMesh
 
 from test_tv_mesh import spur_case
 
@@ -79,7 +79,7 @@ def test_axisymmetric_plate_frequencies_do_not_depend_on_rotation():
     solve). This needs a basis of complete cos/sin pairs: n_circumferential = 9 (orders 0..4);
     an even count such as the paper's 8 ends on a lone sin(4 b) and is not rotation-invariant
     (about 1e-3 here). rotation_period says 0 (axisymmetric)."""
-    model = build_model(loads_case(PAIR.format(holes="")))
+    model = build_lti_model(loads_case(PAIR.format(holes="")))
     assert rotation_period(model.case.gears[0]) == 0.0
     f0 = turned(model, 0.0)
     el = f0 > 1.0
@@ -92,7 +92,7 @@ def test_holed_plate_frequencies_repeat_with_the_hole_pattern():
     every 120 deg (1e-9 relative: the plate's hole quadrature is the same rule turned with each
     hole) and do vary within the period (some elastic mode moves by more than 1e-4 of its
     value over 0..120 deg; measured a few per cent). rotation_period says 2 pi / 3."""
-    model = build_model(loads_case(PAIR.format(holes=HOLES)))
+    model = build_lti_model(loads_case(PAIR.format(holes=HOLES)))
     assert rotation_period(model.case.gears[0]) == pytest.approx(2 * math.pi / 3, rel=1e-12)
     phis = np.radians(np.arange(0.0, 120.0, 15.0))
     f = np.array([turned(model, p) for p in phis])
@@ -132,7 +132,7 @@ def test_pseudo_force_closed_form_for_a_two_wave_body():
     text = PAIR.format(holes="").replace('pressure_angle = "0 deg"', 'pressure_angle = "20 deg"')
     text = text.replace('helix_angle = "20 deg"', 'helix_angle = "0 deg"')
     case = loads_case(text.replace('body = { model = "plate", n_radial = 3, n_circumferential = 9 }', ""))
-    base = build_model(case)
+    base = build_lti_model(case)
     bodies = [TwoWaveBody(3), base.bodies[1]]
     offsets = np.array([0, 8, 14])
     model = SimpleNamespace(centres=base.centres, bodies=bodies, orientations=np.zeros(2),
@@ -158,13 +158,13 @@ def test_rotation_terms_in_the_periodic_system():
     (40 mesh cycles) and each K(tau) mesh block equals rotating_mesh_stiffness at that
     theta* (1e-9: the same rows, assembled by the periodic sampler); without 'rotation' the
     same case keeps the mesh period."""
-    rigid = build_model(spur_case())
+    rigid = build_lti_model(spur_case())
     a = build_periodic_system(rigid, samples=8, include=("stiffness_variation",))
     b = build_periodic_system(rigid, samples=8, include=("stiffness_variation", "rotation"))
     np.testing.assert_allclose(b.K_samples, a.K_samples, rtol=0, atol=1e-12 * np.abs(a.K_samples).max())
     assert b.info["mesh_harmonics"] == {"mesh1": 1}
     case = spur_case(beta="15 deg", body2="plate", ro2="66 mm")   # helical: p_z couples w
-    model = build_model(case)
+    model = build_lti_model(case)
     ps = build_periodic_system(model, samples=4, include=("stiffness_variation", "rotation"))
     assert ps.info["mesh_harmonics"] == {"mesh1": 40}
     assert build_periodic_system(model, samples=4).info["mesh_harmonics"] == {"mesh1": 1}

@@ -1,4 +1,4 @@
-"""Run-up / run-down with order tracks (gearsim.runup, gearsim runup).
+"""Run-up / run-down with order tracks (gearsim.analyses.runup, gearsim runup).
 
 References: the closed-form inverse of the linear-sweep phase against solvers.ode's
 Phase.linear_sweep; the steady-state DTE amplitude from an independent harmonic-balance solve
@@ -16,13 +16,13 @@ import os
 import numpy as np
 import pytest
 
-import gearsim.runup as runup_mod
+import gearsim.analyses.runup as runup_mod
 from gearsim.case.loader import load_case
 from gearsim.cli import main
-from gearsim.dynamic_system import gear_system
-from gearsim.model import build_model
-from gearsim.results import load_result
-from gearsim.runup import LinearSweepPhase, RunupInterrupted, run_runup
+from gearsim.assembly.reduction import gear_system
+from gearsim.assembly.lti import build_lti_model
+from gearsim.results.io import load_result
+from gearsim.analyses.runup import LinearSweepPhase, RunupInterrupted, run_runup
 from solvers.hb import solve_ltv
 from solvers.ode import Phase
 
@@ -35,7 +35,7 @@ SPUR = case_path("spur_pair_involute.toml")
 @pytest.fixture(scope="module")
 def spur():
     """The involute spur pair (rigid gears, 25 teeth) at 150 N m with 5 % modal damping."""
-    return gear_system(build_model(load_case(SPUR)), 8000 / RPM, 150.0, damping=0.05)
+    return gear_system(build_lti_model(load_case(SPUR)), 8000 / RPM, 150.0, damping=0.05)
 
 
 def order1(gs, speed):

@@ -6,8 +6,8 @@ import numpy as np
 
 from gearsim.case.loader import load_case
 from gearsim.cli import main
-from gearsim.results import load_result
-from gearsim.runup import run_runup
+from gearsim.results.io import load_result
+from gearsim.analyses.runup import run_runup
 
 from conftest import case_path
 

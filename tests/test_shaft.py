@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from gearsim.case.spec import Bearing, Material, ShaftSpec
-from gearsim.shaft import section_properties, shaft_stiffness
+from gearsim.elements.shafts import section_properties, shaft_stiffness
 
 STEEL = Material("steel", 201e9, 7800.0, 0.28)
 D = 0.01998

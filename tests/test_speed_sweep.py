@@ -1,9 +1,9 @@
-"""Speed sweeps by harmonic balance (gearsim.speed_sweep*, gearsim sweep) against independent
+"""Speed sweeps by harmonic balance (gearsim.analyses.hb_sweep.model*, gearsim sweep) against independent
 references.
 
 * LTV (the paper's assembly III with its time-varying line mesh, §3.3): harmonic balance against
   CVODE time integration to steady state; the DTE resonance peaks against the LTI natural
-  frequencies (eq. 45, gearsim.modal) and the frozen-time frequencies of K(tau); Hill's Floquet
+  frequencies (eq. 45, gearsim.analyses.modal) and the frozen-time frequencies of K(tau); Hill's Floquet
   multipliers against the monodromy matrix.
 * NLTV (contact loss, backlash): a hand-made stiff-shaft version of the involute spur pair at
   light load, reduced to its three lowest elastic modes (the mesh mode first): the continuation's
@@ -23,10 +23,10 @@ import scipy.linalg as sla
 from gearsim.case.loader import load_case, loads_case
 from gearsim.cli import main
 from gearsim.errors import CaseError
-from gearsim.speed_sweep import SweepSettings, build_speed_model, restrict
-from gearsim.speed_sweep_output import local_maxima
-from gearsim.speed_sweep_run import SpeedSweepInterrupted, checkpoint_path, run_speed_sweep
-from gearsim.speed_sweep_solve import LTVStability, ltv_sweep, nltv_branch
+from gearsim.analyses.hb_sweep.model import SweepSettings, build_speed_model, restrict
+from gearsim.analyses.hb_sweep.output import local_maxima
+from gearsim.analyses.hb_sweep.run import SpeedSweepInterrupted, checkpoint_path, run_speed_sweep
+from gearsim.analyses.hb_sweep.solve import LTVStability, ltv_sweep, nltv_branch
 
 from conftest import case_path, need_cvode
 
@@ -94,7 +94,7 @@ def test_hb_equals_cvode_steady_state_on_assembly_III():
 def test_ltv_resonance_peaks_sit_at_lti_natural_frequencies():
     """Assembly III LTV (2 % modal damping, 20 modes), 301 speeds over 600..3600 rpm (mesh
     frequency 500..3000 Hz, step df = 8.3 Hz). References: the LTI modes of the averaged model
-    (eq. 45, gearsim.modal.lti_modes, independent of the HB) with their DTE participation, and the
+    (eq. 45, gearsim.analyses.modal.lti_modes, independent of the HB) with their DTE participation, and the
     frozen-time natural frequencies of (K(tau_j), M) over the mesh cycle (the parametric shift of
     a resonance of the time-varying mesh is bounded by them; the contact length varies +-33 %).
 
@@ -104,9 +104,9 @@ def test_ltv_resonance_peaks_sit_at_lti_natural_frequencies():
       amplitude within its frozen range +- df, and the peak is within 2.5 % of the LTI frequency
       (measured 0.3..2.0 %).
     """
-    from gearsim.modal import lti_modes
-    from gearsim.model import build_model
-    from gearsim.periodic_model import build_periodic_system
+    from gearsim.analyses.modal import lti_modes
+    from gearsim.assembly.lti import build_lti_model
+    from gearsim.assembly.periodic import build_periodic_system
 
     case = load_case(III)
     sm = build_speed_model(case, SweepSettings(damping=0.02, modes=20, stability="none",
@@ -118,7 +118,7 @@ def test_ltv_resonance_peaks_sit_at_lti_natural_frequencies():
     rms = np.array([p.metrics["rms"][0] for p in pts])
     order1 = np.array([p.metrics["orders"][0, 0] for p in pts])
 
-    model = build_model(case)
+    model = build_lti_model(case)
     modes = lti_modes(model)
     ps = build_periodic_system(model, samples=32)
     part = np.abs(ps.outputs["dte:mesh1"][0] @ modes.shapes)
@@ -280,7 +280,7 @@ def test_cli_json_csv_and_result_file(tmp_path, capsys):
     (one row per speed) and prints the JSON summary; the numbers are those of the library sweep
     with the same settings (to round-off: the same code path), and the JSON's maximum RMS is the
     maximum of the stored RMS."""
-    from gearsim.results import load_result
+    from gearsim.results.io import load_result
 
     out, csvf = tmp_path / "iii.nc", tmp_path / "iii.csv"
     assert main(_cli_args(out, "--csv", str(csvf), "--json", "--plot")) == 0
@@ -347,7 +347,7 @@ def test_nltv_interrupt_and_resume_give_the_same_branch(tmp_path, pair_branch):
     the saved ContinuationState and the whole branch equals the uninterrupted one point by point
     (speeds, DTE, stability and folds to 1e-12 relative: the same arithmetic from the same
     state)."""
-    from gearsim.results import load_result
+    from gearsim.results.io import load_result
 
     out = str(tmp_path / "pair.nc")
     text = stiff_pair_text()

@@ -1,11 +1,11 @@
-"""The parametric stability chart (gearsim.stability, gearsim stability).
+"""The parametric stability chart (gearsim.analyses.stability, gearsim stability).
 
 Case: a rigid spur pair (12 coordinates) with a time-varying line mesh (40/60 teeth, contact
 ratio 1.6: the one/two-pair rectangular stiffness) and proportional mesh damping (damping_ratio
 0.02); stiff tilt and axial supports, so the lowest elastic modes are the lateral-torsional ones
 2..6, with the mesh mode 6 at 6631 Hz. References: the LTI natural frequencies (the conditions
 f_mesh = 2 f_i / k, (f_i + f_j) / k), the first-order perturbation estimate of each region
-(gearsim.perturbation, itself checked against Floquet and Mathieu in test_perturbation.py), the
+(gearsim.analyses.perturbation, itself checked against Floquet and Mathieu in test_perturbation.py), the
 type of the dominant Floquet multiplier (-1 for an odd-order primary region, +1 for an even
 one, e^{i w_i T} for a sum combination), and the serial executor for the parallel one.
 """
@@ -22,9 +22,9 @@ import pytest
 from gearsim.case.loader import load_case
 from gearsim.cli import main
 from gearsim.errors import CaseError
-from gearsim.modal import run_modal
-from gearsim.model import build_model
-from gearsim.stability import (VARIATION, parameter_axis, speed_axis, stability_chart)
+from gearsim.analyses.modal import run_modal
+from gearsim.assembly.lti import build_lti_model
+from gearsim.analyses.stability import (VARIATION, parameter_axis, speed_axis, stability_chart)
 
 RIGID_LTV = '''
 [case]
@@ -83,7 +83,7 @@ def rigid_case_file(tmp_path_factory):
 @pytest.fixture(scope="module")
 def lti(rigid_case_file):
     """LTI frequencies [Hz] by mode number (gearsim modal numbering)."""
-    f = run_modal(build_model(load_case(rigid_case_file))).frequencies_hz
+    f = run_modal(build_lti_model(load_case(rigid_case_file))).frequencies_hz
     return {k + 1: float(x) for k, x in enumerate(f)}
 
 

@@ -1,4 +1,4 @@
-"""Loaded static transmission error (gearsim.static_te, `gearsim ste`).
+"""Loaded static transmission error (gearsim.analyses.static_te, `gearsim ste`).
 
 References: the hand-derived single/double-pair stiffness model of an unmodified spur pair
 (rigid gears, constant k per unit length: STE = W / (k b n), n from the ISO 21771 path of
@@ -18,7 +18,7 @@ import pytest
 from gearsim.case.loader import load_case, loads_case
 from gearsim.cli import main
 from gearsim.errors import CaseError
-from gearsim.static_te import loaded_static_te, solve_unilateral
+from gearsim.analyses.static_te import loaded_static_te, solve_unilateral
 
 from conftest import case_path
 from test_tv_mesh import spur_case
@@ -141,9 +141,9 @@ def test_pitch_errors_over_one_revolution_match_pairwise_model():
         fe = [fq[k % 25] for k in ks]
         expect.append((W / kb + sum(fe)) / len(ks))
     np.testing.assert_allclose(r.ste, expect, rtol=1e-10)
-    from gearsim.model import build_model
-    from gearsim.tv_mesh import TimeVaryingMesh
-    model = build_model(case)
+    from gearsim.assembly.lti import build_lti_model
+    from gearsim.elements.mesh.time_varying import TimeVaryingMesh
+    model = build_lti_model(case)
     pair = TimeVaryingMesh(case, case.meshes[0], model.centres).pair
     for th in (0.0, 0.05, 0.31, 1.7):
         lines = pair.contact_lines(th)

@@ -5,7 +5,7 @@ serial executor."""
 import numpy as np
 import pytest
 
-from gearsim.sweep import Axis, DaskExecutor, Grid, run_sweep
+from gearsim.jobs import Axis, DaskExecutor, Grid, run_sweep
 
 from test_sweep_engine import synthetic_point
 

@@ -1,4 +1,4 @@
-"""The sweep engine (gearsim.sweep): executors agree bit for bit, results are ordered by point
+"""The sweep engine (gearsim.jobs): executors agree bit for bit, results are ordered by point
 index, failed and crashed points are recorded with their reason, and a stored sweep is only
 resumed by the same sweep.
 
@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from gearsim.errors import CaseError
-from gearsim.results import load_result
-from gearsim.sweep import Axis, Grid, LocalExecutor, parts_folder, run_sweep
-from gearsim.sweep.point import evaluate_point
+from gearsim.results.io import load_result
+from gearsim.jobs import Axis, Grid, LocalExecutor, parts_folder, run_sweep
+from gearsim.jobs.point import evaluate_point
 
 
 def synthetic_point(point, fail_at=None, crash_at=None):

@@ -14,8 +14,8 @@ import uuid
 import numpy as np
 import pytest
 
-from gearsim.sweep import Axis, Grid, PartStore, PointRecord, parts_folder, run_sweep
-from gearsim.sweep import store as store_module
+from gearsim.jobs import Axis, Grid, PartStore, PointRecord, parts_folder, run_sweep
+from gearsim.jobs import store as store_module
 
 TESTS = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(TESTS)
@@ -69,7 +69,7 @@ def test_sigkill_then_resume_is_bitwise_identical_and_skips_stored_points(tmp_pa
         d.mkdir()
     code = (f"import sys, functools; sys.path.insert(0, {TESTS!r})\n"
             f"from test_sweep_resume import counted_point, GRID\n"
-            f"from gearsim.sweep import run_sweep\n"
+            f"from gearsim.jobs import run_sweep\n"
             f"run_sweep(functools.partial(counted_point, log_dir={str(log1)!r}), GRID, {out!r})\n")
     proc = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE)

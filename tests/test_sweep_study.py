@@ -21,10 +21,10 @@ from threadpoolctl import threadpool_limits
 from gearsim.case.loader import load_case, loads_case
 from gearsim.cli import main
 from gearsim.errors import CaseError
-from gearsim.results import load_result
-from gearsim.sweep import PartStore, parse_axis, parts_folder
-from gearsim.sweep.casepath import get_field, parse_path, set_fields
-from gearsim.sweep.tomlwrite import dumps
+from gearsim.results.io import load_result
+from gearsim.jobs import PartStore, parse_axis, parts_folder
+from gearsim.case.fields import get_field, parse_path, set_fields
+from gearsim.case.tomlwrite import dumps
 
 from conftest import CASES, MINIMAL_PAIR
 
@@ -42,10 +42,10 @@ def _write(tmp_path, text, name="pair.toml"):
 
 def test_study_frequencies_equal_direct_build(tmp_path, capsys):
     """Each point of a study over the mesh stiffness has exactly the frequencies of the case
-    edited as text and built directly (loads_case, build_model, run_modal). Exact: the same
+    edited as text and built directly (loads_case, build_lti_model, run_modal). Exact: the same
     quantity string, the same model and eigensolver, one BLAS thread on both sides."""
-    from gearsim.modal import run_modal
-    from gearsim.model import build_model
+    from gearsim.analyses.modal import run_modal
+    from gearsim.assembly.lti import build_lti_model
     case = _write(tmp_path, MINIMAL_PAIR)
     out = str(tmp_path / "k.nc")
     assert main(["study", case, "--vary", "meshes[0].stiffness_per_length=0.5:2.0:4GN/m^2",
@@ -58,7 +58,7 @@ def test_study_frequencies_equal_direct_build(tmp_path, capsys):
     with threadpool_limits(1):
         for j, v in enumerate(k.values):
             text = KPL.sub(f'stiffness_per_length = "{float(v)!r} GN/m^2"', MINIMAL_PAIR)
-            ref = run_modal(build_model(loads_case(text)), n_modes=8).frequencies_hz
+            ref = run_modal(build_lti_model(loads_case(text)), n_modes=8).frequencies_hz
             np.testing.assert_array_equal(ds["frequency_hz"].values[j], ref)
 
 

@@ -5,7 +5,7 @@ schema for it.
 References: NumPy sums for the kernels; closed forms for the rectangular one/two-pair contact
 (levels, duty cycle, first Fourier coefficient); for rigid spur gears the rows of a slice
 depend only on its axial position, so K_m(theta*) is the number of pairs times one full-face
-line (exact); the LTI model of build_model (mesh.py) for the averaged line.
+line (exact); the LTI model of build_lti_model (mesh.py) for the averaged line.
 """
 
 from __future__ import annotations
@@ -17,10 +17,10 @@ import pytest
 
 from gearsim.case.loader import load_case, loads_case
 from gearsim.errors import CaseError
-from gearsim.kernels.tv_mesh_kernels import sampled_force_kernel, sampled_gram_kernel
-from gearsim.mesh import mesh_stiffness_block
-from gearsim.model import build_model
-from gearsim.tv_mesh import (TimeVaryingMesh, fourier_coefficients, mesh_stiffness,
+from gearsim.elements.mesh.tv_mesh_kernels import sampled_force_kernel, sampled_gram_kernel
+from gearsim.elements.mesh.lti import mesh_stiffness_block
+from gearsim.assembly.lti import build_lti_model
+from gearsim.elements.mesh.time_varying import (TimeVaryingMesh, fourier_coefficients, mesh_stiffness,
                              mesh_stiffness_fourier, mesh_stiffness_samples)
 
 from conftest import case_path
@@ -85,7 +85,7 @@ def spur_case(z1=25, z2=40, beta="0 deg", body1="rigid", body2="rigid", k="12 GN
 
 
 def tv(case, slices=None, rule="midpoint"):
-    model = build_model(case)
+    model = build_lti_model(case)
     return model, TimeVaryingMesh(case, case.meshes[0], model.centres, slices, rule)
 
 
@@ -138,7 +138,7 @@ def test_rigid_spur_mesh_stiffness_is_pairs_times_one_line():
     lies along the path of contact, so moving along the path changes no moment arm). Hence
     K_m(theta*) = n(theta*) K_line with n the number of tooth pairs (ISO: 1 between B and D,
     else 2) and K_line one full-face line: exact to 1e-12. Its cycle mean is eps_alpha K_line,
-    which is the averaged LTI line of build_model (k eps_alpha over the face, exact for
+    which is the averaged LTI line of build_lti_model (k eps_alpha over the face, exact for
     x1 + x2 = 0), to the sampling bound 1/(N S) of the switching points (N samples, S
     sub-samples each). Gauss slices (2 per line) make the axial moments exact."""
     case = spur_case(slices=2)
@@ -171,7 +171,7 @@ def test_line_mesh_one_two_pair_gamma_and_exact_mean():
     sinc(1/N) (1e-4 relative: aliasing of harmonics N +- 1)."""
     case = load_case(case_path("paper", "assembly_III_ltv.toml"))
     model, m = tv(case)
-    lti = build_model(load_case(case_path("paper", "assembly_III.toml")))
+    lti = build_lti_model(load_case(case_path("paper", "assembly_III.toml")))
     G0 = 6.25e-3
     T = m.mesh_period
     fine = T * np.arange(1000) / 1000
@@ -200,7 +200,7 @@ def test_mesh_stiffness_converges_with_slice_count():
     64 slices. The midpoint rule along a line is second order away from the line ends, so the
     error must fall at least by 2.5x per doubling and be below 1e-4 at 32 slices."""
     case = spur_case(beta="15 deg", body2="plate", ro2="66 mm")   # tip circle inside the blank
-    model = build_model(case)
+    model = build_lti_model(case)
     th = 0.37 * 2 * math.pi / 25
     ref = mesh_stiffness(TimeVaryingMesh(case, case.meshes[0], model.centres, 64), th,
                          model.centres, model.bodies)
@@ -233,7 +233,7 @@ def test_involute_mesh_fills_the_averaged_lti_line():
                        slices=10, mods1="", mods2="", mesh_extra="", ro1="34 mm", ro2="55 mm")
     text = text.replace('stiffness_per_length = "1 GN/m^2"', 'stiffness_model = "iso6336"')
     ci = loads_case(text)
-    from gearsim.geometry import iso6336_tooth_stiffness
+    from gearsim.elements.geometry import iso6336_tooth_stiffness
     c1 = iso6336_tooth_stiffness(TimeVaryingMesh(ci, ci.meshes[0], model.centres).pair,
                                  youngs_moduli=(206e9, 206e9)).single_stiffness
     assert ci.meshes[0].stiffness_per_length == pytest.approx(c1 * eps, rel=1e-12)

@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from gearsim.units import to_si
+from gearsim.case.units import to_si
 
 
 @pytest.mark.parametrize("text, kind, expected", [

@@ -17,7 +17,7 @@ from gearsim.case.shafts import read_shaft
 from gearsim.case.spec import (Blank, BodySpec, Case, GearSpec, Hole, Material, OperatingPoint,
                                ReferenceTable, ToothModifications)
 from gearsim.errors import CaseError
-from gearsim.units import format_si
+from gearsim.case.units import format_si
 
 BODY_MODELS = ("rigid", "plate", "ring", "fe")
 MAX_ANGLE = math.radians(45.0)
@@ -48,6 +48,14 @@ def loads_case(text: str, source: str | None = None) -> Case:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CaseError(f"not valid TOML: {exc}", source) from None
+    return load_case_dict(data, source)
+
+
+def load_case_dict(data: dict, source: str | None = None) -> Case:
+    """Validate a case given as the dict that TOML parsing gives (``source``: the file that
+    relative paths are taken from; default the working folder)."""
+    if not isinstance(data, dict):
+        raise CaseError(f"a case is a table (dict), got {type(data).__name__}")
     problems: list[str] = []
     case = _read_case(Section(data, "", problems), source, problems)
     if problems:
@@ -313,7 +321,7 @@ def _read_reference(sec: Section | None, base_dir: str) -> ReferenceTable | None
 
 def _check_layout(case: Case, problems: list[str]) -> None:
     """Gear centres must be consistent around closed loops of meshes."""
-    from gearsim.layout import gear_centres
+    from gearsim.elements.layout import gear_centres
     try:
         gear_centres(case)
     except CaseError as exc:

@@ -7,7 +7,7 @@ import os
 from gearsim.case.reader import Section, show
 from gearsim.case.spec import MeshSpec
 from gearsim.errors import CaseError
-from gearsim.units import format_si
+from gearsim.case.units import format_si
 
 MESH_MODELS = ("line", "involute")
 STIFFNESS_MODELS = ("constant", "iso6336", "table")
@@ -121,7 +121,7 @@ def read_mesh(sec: Section, index: int, gears: dict, base_dir: str) -> MeshSpec 
             return None
         spec = _involute_mesh(sec, spec, gl, n0)
     if ste is not None and spec is not None:
-        from gearsim.excitation import read_unloaded_ste
+        from gearsim.elements.mesh.excitation import read_unloaded_ste
         try:
             read_unloaded_ste(ste)
         except CaseError as exc:
@@ -132,7 +132,7 @@ def read_mesh(sec: Section, index: int, gears: dict, base_dir: str) -> MeshSpec 
 
 def _involute_mesh(sec: Section, spec: MeshSpec, gl: list, n0: int) -> MeshSpec | None:
     """Check the tooth geometry of an involute mesh and fill in its averaged (LTI) line."""
-    from gearsim.tv_mesh import averaged_involute_spec
+    from gearsim.elements.mesh.time_varying import averaged_involute_spec
     for g in gl:
         if g.teeth is None or g.module is None:
             sec.problem(f"{sec.path}: model = involute needs teeth and module on gear {g.name}")

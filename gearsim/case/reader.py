@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from typing import Any, Iterable
 
-from gearsim.units import KINDS, to_si
+from gearsim.case.units import KINDS, to_si
 
 
 def show(value: Any) -> str:

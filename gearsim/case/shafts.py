@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from gearsim.case.reader import Section, material_ref, show
 from gearsim.case.spec import Bearing, ShaftSpec
-from gearsim.units import format_si
+from gearsim.case.units import format_si
 
 SUPPORTS = ("direct", "cantilever", "simply_supported", "clamped_clamped", "custom")
 

@@ -1,0 +1,1 @@
+"""gearsim/analyses/hb_sweep."""

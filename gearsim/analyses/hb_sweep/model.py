@@ -1,0 +1,447 @@
+"""Steady-state dynamic transmission error (DTE) against speed by harmonic balance.
+
+The gear model of Vinayak & Singh (1998) as a periodic system (§3.3, Fig. 4; eqs. 12, 17, 23
+through :func:`gearsim.assembly.periodic.build_periodic_system`),
+
+.. math:: M \\ddot q + C \\dot q + K(\\tau)\\, q + f_{nl}(q, \\dot q, \\tau) = F(\\tau),
+          \\qquad \\tau = \\omega t = \\Omega_{in} t / T_b,
+
+is built **once**: its samples over one base period ``T_b`` (input revolutions) do not depend on
+the speed, only ``omega`` does (``omega = speed / T_b``), so a speed sweep is a frequency sweep of
+one :class:`~solvers.periodic.PeriodicSystem`.
+
+* **Coordinates.** The rigid-body modes of the (engaged) mean stiffness -- the free drive-line
+  rotation -- are removed: the mean speed is imposed, so the component of the load on them is
+  taken by the drive (it is zero for a balanced load; a line mesh whose tooth ratio differs from
+  its radius ratio leaves a small remainder, reported as ``unbalanced_load``). The periodic system
+  is projected on the mass-normalised elastic modes of ``(<K> + B^T <k> B, M)`` on the free
+  coordinates (the LTI modes of eq. 45; for the nonlinear model with the contact springs engaged),
+  optionally truncated to the lowest ``modes`` (:mod:`solvers.hb.reduction`'s Galerkin
+  projection; the contact springs keep their form with rows ``B Phi``).
+* **LTV** (linear periodic): :func:`ltv_sweep` -- one structured harmonic-balance solve per speed
+  (:func:`solvers.hb.sweep_ltv`, GMRES preconditioned by one pencil decomposition), a harmonic
+  count check at every point (top-harmonic energy of the DTE and the change when ``H`` is raised,
+  from a second sweep in lockstep) and the Floquet multipliers of the homogeneous system at every
+  speed (Hill's method, :func:`solvers.floquet.hill`, on the lowest ``stability_modes`` elastic
+  modes with ``stability_harmonics`` harmonics, or their monodromy matrix).
+* **NLTV** (contact loss and back-side contact, :class:`~solvers.nonlinear.DeadZoneSprings`):
+  :func:`nltv_branch` -- pseudo-arclength continuation in speed (:mod:`solvers.continuation`,
+  :class:`~solvers.continuation.HBProblem`), adaptive step, folds passed and located, Hill
+  stability and bifurcations (:func:`solvers.floquet.classify_crossing`); a generator that
+  resumes from a saved :class:`~solvers.continuation.ContinuationState`.
+
+Outputs per mesh (:func:`dte_metrics`): mean, RMS of the alternating part, peak-to-peak and
+the amplitudes of the mesh orders (base harmonic ``order x N_m`` for a mesh with ``N_m`` cycles
+per base period) of the DTE output ``"dte:<mesh>"`` (the relative displacement along the mesh
+normal at the pitch point). Storage, plots and summaries: :mod:`gearsim.analyses.hb_sweep.output`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from gearsim.errors import CaseError
+from solvers.errors import SolverError
+from solvers.nonlinear import DeadZoneSprings
+from solvers.periodic import PeriodicSystem
+
+STABILITY = ("hill", "monodromy", "none")
+CONTACT_DAMPING = ("linear", "contact")
+ENERGY_TOL, CHANGE_TOL = 1e-8, 1e-4      # as solvers.hb.check_harmonics
+NLTV_MAX_MODES = 12                      # dense HB Jacobian and Hill: default truncation (NLTV)
+DS_MAX = 0.1                             # largest continuation step (scaled arclength)
+STAB_TOL = 1e-6                          # |mu| < 1 + STAB_TOL: stable (undamped modes sit on 1)
+
+
+# ----------------------------------------------------------------------------- settings
+@dataclass(frozen=True)
+class SweepSettings:
+    """What a speed sweep computes (every field is part of the sweep's definition).
+
+    Parameters
+    ----------
+    harmonics : int
+        Harmonics ``H`` of the base frequency in the harmonic balance.
+    modes : int, optional
+        Elastic modes kept (default all; NLTV: at most 12).
+    nonlinear : bool
+        NLTV: mesh contact springs with contact loss and backlash.
+    torque : float, optional
+        Input torque [N m] (default the case's ``[operating] torque``).
+    damping : float, optional
+        Modal damping ratio replacing ``[damping] modal_ratio``.
+    samples : int
+        Samples per cycle of the fastest mesh (``build_periodic_system``).
+    slices, cells_per_pitch : int, optional
+        Mesh slices per contact line and contact cells per base pitch (NLTV).
+    stability : {"hill", "monodromy", "none"}
+        Floquet multipliers at every point (NLTV: Hill only).
+    stability_modes, stability_harmonics : int
+        LTV stability model: lowest elastic modes and Hill harmonics.
+    check_raise : int, optional
+        Harmonics added for the convergence check (default ``max(2, H // 2)``; 0: off; LTV).
+    orders : int
+        Mesh orders whose DTE amplitudes are reported.
+    contact_damping : {"linear", "contact"}
+        NLTV: mesh damping ``c_d k`` as a linear viscous term on the mean mesh (always acting, as
+        in Kahraman & Singh 1990), or only while a cell is in contact (a force that jumps at
+        contact changes; Newton then stalls at ``|R| ~ 2 zeta / n_time``).
+    n_time : int, optional
+        AFT samples per period (NLTV). Default :meth:`SpeedModel.aft_samples`: a power of two
+        of at least ``8 H`` and 16 per sample of the contact springs (their stiffness and
+        separation are piecewise linear between the ``n_tau`` samples; on the spur pair of the
+        tests 128 AFT samples for 32 spring samples put the DTE 1.3 % off, 512 within 0.05 %).
+    tol : float
+        Continuation corrector tolerance (relative residual, NLTV).
+    """
+
+    harmonics: int = 20
+    modes: Optional[int] = None
+    nonlinear: bool = False
+    torque: Optional[float] = None
+    damping: Optional[float] = None
+    samples: int = 32
+    slices: Optional[int] = None
+    cells_per_pitch: int = 4
+    stability: str = "hill"
+    stability_modes: int = 12
+    stability_harmonics: int = 6
+    check_raise: Optional[int] = None
+    orders: int = 5
+    contact_damping: str = "linear"
+    n_time: Optional[int] = None
+    tol: float = 1e-8
+
+    def validate(self) -> None:
+        """Raise :class:`CaseError` with one line per bad field (value and what is allowed)."""
+        bad = []
+
+        def need(name, value, ok, allowed):
+            if not ok:
+                bad.append(f"{name} = {value!r}: {allowed}")
+
+        need("harmonics", self.harmonics, _is_int(self.harmonics) and self.harmonics >= 1,
+             "must be a whole number >= 1")
+        need("modes", self.modes, self.modes is None or (_is_int(self.modes) and self.modes >= 1),
+             "must be a whole number >= 1")
+        need("damping", self.damping, self.damping is None or 0 <= self.damping < 1,
+             "a modal damping ratio in [0, 1)")
+        need("samples", self.samples, _is_int(self.samples) and self.samples >= 4,
+             "must be a whole number >= 4")
+        need("stability", self.stability, self.stability in STABILITY,
+             f"allowed {', '.join(STABILITY)}")
+        need("stability", self.stability, not (self.nonlinear and self.stability == "monodromy"),
+             "the nonlinear sweep uses hill or none")
+        need("stability_modes", self.stability_modes,
+             _is_int(self.stability_modes) and self.stability_modes >= 1, "must be >= 1")
+        need("stability_harmonics", self.stability_harmonics,
+             _is_int(self.stability_harmonics) and self.stability_harmonics >= 1, "must be >= 1")
+        need("check_raise", self.check_raise,
+             self.check_raise is None or (_is_int(self.check_raise) and self.check_raise >= 0),
+             "must be >= 0")
+        need("orders", self.orders, _is_int(self.orders) and self.orders >= 1, "must be >= 1")
+        need("contact_damping", self.contact_damping, self.contact_damping in CONTACT_DAMPING,
+             f"allowed {', '.join(CONTACT_DAMPING)}")
+        need("tol", self.tol, 0 < self.tol < 1e-2, "a relative residual in (0, 0.01)")
+        if self.torque is not None and not math.isfinite(self.torque):
+            bad.append(f"torque = {self.torque!r}: must be finite")
+        if bad:
+            raise CaseError(bad)
+
+    @property
+    def raised_harmonics(self) -> int:
+        """``H`` of the convergence comparison (0 when the check is off)."""
+        r = max(2, self.harmonics // 2) if self.check_raise is None else int(self.check_raise)
+        return self.harmonics + r if r > 0 else 0
+
+    def to_json(self) -> str:
+        """Canonical JSON of the settings."""
+        return json.dumps(dataclasses.asdict(self), sort_keys=True)
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+
+# ----------------------------------------------------------------------------- the model
+@dataclass
+class SpeedModel:
+    """The periodic gear model in elastic modal coordinates, built once for a speed sweep.
+
+    Attributes
+    ----------
+    system : PeriodicSystem
+        Reduced system (``q``: elastic modal coordinates, ascending frequency); its ``omega`` is
+        a placeholder, set per speed.
+    Phi : (n_dof, m) array
+        ``x = Phi q`` (zero on rigidly held coordinates).
+    base_period : float
+        Base period in input revolutions (``omega = speed / base_period``).
+    meshes : list of str
+    mesh_harmonics : dict
+        Mesh cycles per base period.
+    natural_frequencies_hz : (m,) array
+        Of the kept modes.
+    n_rigid : int
+        Rigid-body modes removed.
+    n_elastic : int
+        Elastic modes of the full model.
+    unbalanced_load : float
+        Net work of the load on each rigid mode over its gross work, ``|R^T F| / (|F|^T |R|)``,
+        largest over the samples (0 for a balanced load).
+    case : Case
+    settings : SweepSettings
+    """
+
+    system: PeriodicSystem
+    Phi: np.ndarray
+    base_period: float
+    meshes: list
+    mesh_harmonics: dict
+    natural_frequencies_hz: np.ndarray
+    n_rigid: int
+    n_elastic: int
+    unbalanced_load: float
+    case: object
+    settings: SweepSettings
+    info: dict = field(default_factory=dict)
+
+    def omega(self, speed) -> np.ndarray:
+        """Base angular frequency [rad/s] at input speed(s) [rad/s]."""
+        return np.asarray(speed, dtype=float) / self.base_period
+
+    def speed(self, omega) -> np.ndarray:
+        """Input speed [rad/s] at base frequency(ies) [rad/s]."""
+        return np.asarray(omega, dtype=float) * self.base_period
+
+    def mesh_frequency_hz(self, speed) -> np.ndarray:
+        """(..., n_mesh) mesh frequencies [Hz] at input speed(s) [rad/s]."""
+        w = self.omega(speed)[..., None] / (2 * math.pi)
+        return w * np.array([self.mesh_harmonics.get(m, 0) for m in self.meshes], float)
+
+    def aft_samples(self) -> int:
+        """AFT samples per period of the NLTV harmonic balance (see :class:`SweepSettings`)."""
+        s = self.settings
+        if s.n_time is not None:
+            return int(s.n_time)
+        nl = self.system.nonlinear
+        n_tau = nl.k_samples.shape[0] if nl is not None else 1
+        return int(2 ** math.ceil(math.log2(max(8 * s.harmonics, 16 * n_tau, 32))))
+
+    def at(self, speed: float) -> PeriodicSystem:
+        """The reduced system at an input speed [rad/s]."""
+        return dataclasses.replace(self.system, omega=float(self.omega(speed)))
+
+    @property
+    def dte_rows(self) -> np.ndarray:
+        """(n_mesh, m) DTE output rows in the reduced coordinates."""
+        return np.concatenate([self.system.outputs[f"dte:{m}"] for m in self.meshes], axis=0)
+
+    def order_index(self) -> np.ndarray:
+        """(n_mesh, orders) base-harmonic index of each mesh order (-1 beyond ``H``)."""
+        H, K = self.settings.harmonics, self.settings.orders
+        out = -np.ones((len(self.meshes), K), dtype=np.int64)
+        for i, m in enumerate(self.meshes):
+            N = self.mesh_harmonics.get(m, 0)
+            for k in range(K):
+                if 0 < (k + 1) * N <= H:
+                    out[i, k] = (k + 1) * N
+        return out
+
+
+def build_speed_model(case, settings: SweepSettings = SweepSettings()) -> SpeedModel:
+    """Build the periodic model of ``case`` once and project it on its elastic modes.
+
+    Raises
+    ------
+    CaseError
+        For bad settings, a case without a periodic mesh, a model without damping, or more
+        ``modes`` than elastic modes.
+    """
+    from gearsim.assembly.lti import build_lti_model
+    from gearsim.assembly.periodic import build_periodic_system
+    from solvers.eigen import undamped_modes
+
+    settings.validate()
+    if settings.damping is not None:
+        case = dataclasses.replace(case, modal_damping_ratio=float(settings.damping))
+    model = build_lti_model(case)
+    system = build_periodic_system(model, speed=1.0, torque=settings.torque,
+                                   samples=settings.samples, nonlinear=settings.nonlinear,
+                                   slices=settings.slices, cells_per_pitch=settings.cells_per_pitch)
+    info = system.info
+    base_period = float(info["base_period_revolutions"])
+    harm = dict(info["mesh_harmonics"])
+    meshes = [m.name for m in case.meshes]
+    if not harm:
+        raise CaseError("the case's meshes have no tooth counts, so nothing varies with the mesh "
+                        "cycle: give meshes[].teeth (line meshes) or gears[].teeth for a speed sweep")
+    nl = system.nonlinear
+    if settings.nonlinear and settings.contact_damping == "linear" and np.any(nl.c_samples):
+        Cm = nl.B.T @ (nl.c_samples.mean(axis=0)[:, None] * nl.B)
+        system = dataclasses.replace(system, C=system.C + Cm, nonlinear=DeadZoneSprings(
+            nl.B, nl.k_samples, nl.e_samples, nl.backlash, None))
+        nl = system.nonlinear
+    if not np.any(system.C) and not (nl is not None and np.any(nl.c_samples)):
+        raise CaseError("the model has no damping ([damping] modal_ratio, meshes[].damping_ratio "
+                        "and damping_proportional are all 0): its steady response is unbounded at "
+                        "every resonance; give a modal damping ratio (--damping, e.g. 0.02)")
+    K0 = system.K_mean()
+    if nl is not None:
+        K0 = K0 + nl.B.T @ (nl.k_samples.mean(axis=0)[:, None] * nl.B)
+    free = model.free_dofs
+    md = undamped_modes(K0[np.ix_(free, free)], system.M[np.ix_(free, free)])
+    n_rigid = md.n_rigid
+    n_elastic = md.shapes.shape[1] - n_rigid
+    m = settings.modes
+    if m is None:
+        m = n_elastic if not settings.nonlinear else min(n_elastic, NLTV_MAX_MODES)
+    if m > n_elastic:
+        raise CaseError(f"modes = {m}: the model has {n_elastic} elastic modes "
+                        f"({n_rigid} rigid-body mode(s) removed); allowed 1..{n_elastic}")
+    Phi = np.zeros((system.n, m))
+    Phi[free] = md.shapes[:, n_rigid:n_rigid + m]
+    R = np.zeros((system.n, n_rigid))
+    R[free] = md.shapes[:, :n_rigid]
+    unbalanced = 0.0
+    if n_rigid:
+        _check_decoupled(system, R)
+        work = np.abs(system.F_samples @ R)                    # (n_tau, n_rigid) net
+        gross = np.abs(system.F_samples) @ np.abs(R)            # sum of |F_i R_i|
+        unbalanced = float(np.max(np.divide(work, gross, out=np.zeros_like(work),
+                                            where=gross > 0)))
+    reduced = project(system, Phi)
+    w_n = 2 * math.pi * md.frequencies_hz[n_rigid:n_rigid + m]
+    Cd = np.diag(reduced.C).copy()
+    if reduced.nonlinear is not None:
+        Br = reduced.nonlinear.B
+        Cd += np.einsum("ci,c,ci->i", Br, reduced.nonlinear.c_samples.mean(axis=0), Br)
+    undamped = int(np.sum(Cd <= 1e-9 * 2 * w_n))
+    info = {k: v for k, v in info.items() if k not in ("psi", "theta")}
+    info["base_period_revolutions"] = str(info["base_period_revolutions"])
+    info["undamped_modes"] = undamped
+    return SpeedModel(reduced, Phi, base_period, meshes, harm,
+                      md.frequencies_hz[n_rigid:n_rigid + m], n_rigid, n_elastic, unbalanced,
+                      case, settings, info)
+
+
+def _check_decoupled(system: PeriodicSystem, R: np.ndarray, tol: float = 1e-8) -> None:
+    """The rigid modes must be a null space of every stiffness sample, of ``C`` and of the
+    contact rows (true for positive semi-definite samples with a singular mean)."""
+    scale = max(float(np.abs(system.K_samples).max()), 1e-300)
+    worst = float(np.abs(np.matmul(system.K_samples, R)).max()) / scale
+    nl = system.nonlinear
+    if nl is not None:
+        worst = max(worst, float(np.abs(nl.B @ R).max() / max(np.abs(nl.B).max(), 1e-300)))
+    c = float(np.abs(system.C).max())
+    if c > 0:
+        worst = max(worst, float(np.abs(system.C @ R).max()) / c)
+    if worst > tol:
+        raise SolverError(f"speed sweep: the rigid-body mode(s) of the mean stiffness are coupled "
+                          f"by the time-varying stiffness or damping (relative {worst:.2e}); "
+                          f"they cannot be removed")
+
+
+def project(system: PeriodicSystem, Phi: np.ndarray) -> PeriodicSystem:
+    """Galerkin projection ``x = Phi q`` of a periodic system (as :func:`solvers.hb.modal_reduction`
+    does for its own modes): ``Phi^T M Phi``, ``Phi^T C Phi``, ``Phi^T K(tau) Phi``, ``Phi^T F``,
+    output rows ``B Phi``, contact rows ``B Phi``."""
+    K = np.matmul(np.matmul(Phi.T[None], system.K_samples), Phi[None])
+    nl = system.nonlinear
+    if nl is not None and not isinstance(nl, DeadZoneSprings):
+        raise TypeError("project: only DeadZoneSprings nonlinear forces are supported")
+    nl_r = None if nl is None else DeadZoneSprings(nl.B @ Phi, nl.k_samples, nl.e_samples,
+                                                   nl.backlash, nl.c_samples)
+    sym = lambda A: 0.5 * (A + A.T)   # noqa: E731
+    return PeriodicSystem(sym(Phi.T @ system.M @ Phi), Phi.T @ system.C @ Phi, K,
+                          system.F_samples @ Phi, system.omega, nl_r,
+                          {k: np.asarray(B) @ Phi for k, B in system.outputs.items()},
+                          [f"mode {i + 1}" for i in range(Phi.shape[1])])
+
+
+def restrict(system: PeriodicSystem, m: int) -> PeriodicSystem:
+    """The first ``m`` (modal) coordinates of a linear reduced system (the stability model)."""
+    s = slice(0, m)
+    return PeriodicSystem(system.M[s, s], system.C[s, s], system.K_samples[:, s, s],
+                          system.F_samples[:, s], system.omega, None,
+                          {k: B[:, s] for k, B in system.outputs.items()})
+
+
+# ----------------------------------------------------------------------------- DTE metrics
+def dte_coefficients(sm: SpeedModel, basis, z: np.ndarray) -> np.ndarray:
+    """(n_mesh, H+1) complex DTE harmonics ``Y_k`` [m], ``y = sum_k Y_k e^{i k theta}`` (two
+    sided, ``k = -H..H``; only ``k >= 0`` returned)."""
+    X = basis.to_complex(z)[basis.H:]              # (H+1, m)
+    return (X @ sm.dte_rows.T).T
+
+
+def dte_metrics(sm: SpeedModel, basis, z: np.ndarray, n_eval: Optional[int] = None) -> dict:
+    """Mean, alternating RMS, peak-to-peak and mesh-order amplitudes of every mesh's DTE [m].
+
+    The RMS is ``sqrt(sum_{k>=1} 2 |Y_k|^2)`` (mean removed); the peak-to-peak is taken on
+    ``n_eval`` phases (default ``max(256, 8 H)``); the amplitude of mesh order ``j`` of a mesh
+    with ``N`` cycles per base period is ``2 |Y_{j N}|`` (NaN beyond ``H``). ``top_fraction`` is
+    the energy share of the top ``max(1, H // 5)`` harmonics (:func:`top_energy_fraction`).
+    """
+    from solvers.hb import HarmonicBasis, top_energy_fraction
+
+    Y = dte_coefficients(sm, basis, z)
+    H = basis.H
+    n_eval = n_eval or max(256, 8 * H)
+    theta = 2 * np.pi * np.arange(n_eval) / n_eval
+    k = np.arange(H + 1)
+    w = np.where(k == 0, 1.0, 2.0)
+    y = (np.exp(1j * np.outer(theta, k)) * w[None, :]) @ Y.T        # (n_eval, n_mesh)
+    y = y.real
+    idx = sm.order_index()
+    amp = np.where(idx >= 0, 2 * np.abs(np.take_along_axis(Y, np.maximum(idx, 0), axis=1)),
+                   np.nan)
+    zb = _dte_real(Y)
+    frac = top_energy_fraction(zb, HarmonicBasis(Y.shape[0], H))
+    return {"mean": Y[:, 0].real.copy(), "rms": np.sqrt(2 * np.sum(np.abs(Y[:, 1:]) ** 2, axis=1)),
+            "ptp": np.ptp(y, axis=0), "orders": amp, "coefficients": Y, "top_fraction": frac}
+
+
+def _dte_real(Y: np.ndarray) -> np.ndarray:
+    """(n_mesh, H+1) complex harmonics -> the real HB layout ``[a0, a1, b1, ...]`` (n = n_mesh)."""
+    H = Y.shape[1] - 1
+    out = np.empty((2 * H + 1, Y.shape[0]))
+    out[0] = Y[:, 0].real
+    out[1::2] = 2 * Y[:, 1:].T.real
+    out[2::2] = -2 * Y[:, 1:].T.imag
+    return out.reshape(-1)
+
+
+def dte_change(Y1: np.ndarray, Y2: np.ndarray) -> float:
+    """Max over one period of ``|y_1 - y_2|`` over the peak-to-peak of ``y_2``, worst mesh
+    (:func:`solvers.hb.convergence.response_change` on the DTE harmonics)."""
+    from solvers.hb import HarmonicBasis
+    from solvers.hb.convergence import response_change
+
+    b1, b2 = HarmonicBasis(Y1.shape[0], Y1.shape[1] - 1), HarmonicBasis(Y2.shape[0], Y2.shape[1] - 1)
+    return float(response_change(_dte_real(Y1), b1, _dte_real(Y2), b2))
+
+
+def where(sm: SpeedModel, omega: float) -> str:
+    """``"<rpm> rpm (mesh frequency <Hz>)"`` at base frequency ``omega``, for messages."""
+    rpm = float(sm.speed(omega)) * 60 / (2 * math.pi)
+    fm = ", ".join(f"{f:.6g} Hz" for f in np.atleast_1d(sm.mesh_frequency_hz(sm.speed(omega)))
+                   if f > 0)
+    return f"{rpm:.6g} rpm (mesh frequency {fm})"
+
+
+_LAZY = {"SweepPoint", "LTVStability", "ltv_sweep", "nltv_branch", "residual_scale_of"}
+
+
+def __getattr__(name):
+    """The sweeps themselves live in :mod:`gearsim.analyses.hb_sweep.solve` (imported on first use)."""
+    if name in _LAZY:
+        from gearsim import speed_sweep_solve
+        return getattr(speed_sweep_solve, name)
+    raise AttributeError(f"module 'gearsim.analyses.hb_sweep.model' has no attribute {name!r}")

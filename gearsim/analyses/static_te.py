@@ -1,0 +1,280 @@
+"""Loaded static transmission error over a mesh cycle (the STE of eq. 12 under load).
+
+At each mesh position ``theta*`` the two gears of a mesh are loaded by the torque ``T`` on the
+driving gear (in its drive sense) while the driven gear's rotation is held (the torsional
+reference). Every slice ``q`` of the contact is a unilateral spring: it carries
+``w_q max(g_q x - e_q, 0)`` (``e_q`` its initial separation, :mod:`gearsim.elements.mesh.excitation`), so the
+equilibrium
+
+.. math:: K_s x + \\sum_q g_q^T w_q \\max(g_q x - e_q, 0) = F_T
+
+(``K_s``: structure and shafts, eqs. 41-43) is the minimum of the convex energy
+``1/2 x^T K_s x - F_T^T x + 1/2 sum_q w_q max(g_q x - e_q, 0)^2``, found by a semismooth
+Newton (active-set) iteration with a backtracking line search: slices lose contact where they
+are not compressed. The loaded STE is the relative displacement along the mesh normal at the
+pitch point (the ``dte`` row of :mod:`gearsim.assembly.periodic`).
+
+``dofs="torsion"`` keeps only the driving gear's rotation (rigid gears on rigid bearings): then
+with a constant ``k`` and no modifications ``STE = W / (k Gamma(theta*))``, ``W = T / r_b1``
+(spur: switching between single and double pair at the ISO points B and D).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+from gearsim.case.spec import Case
+from gearsim.errors import CaseError
+from gearsim.elements.mesh.excitation import MeshExcitation
+from gearsim.elements.mesh.mesh_kernels import mesh_rows_kernel
+from gearsim.elements.mesh.time_varying import TimeVaryingMesh, slice_rows
+
+
+@dataclass
+class StaticTEResult:
+    """Loaded STE of one mesh over one mesh cycle.
+
+    Attributes
+    ----------
+    theta : (n,) mesh positions [rad] over ``cycles`` mesh cycles.
+    ste : (n,) loaded static transmission error along the line of action [m]: the relative
+        displacement of the gears along the normal at the pitch point (the ``dte`` row).
+    rotation_te : (n,) the driving gear's rotation times its moment arm ``r_b1`` [m] (the
+        classical angular STE with the driven gear held; includes shaft and body deflection).
+    mesh_stiffness : (n,) ``sum w_q`` of the slices in contact [N/m].
+    loaded_contact_length : (n,) length of the contact lines in contact [m].
+    contact_length : (n,) geometric contact length ``Gamma(theta*)`` [m].
+    torque : float [N m]; load : float, ``W = T / r_b1`` [N] (line meshes: ``T`` over the moment
+        arm of the normal).
+    contact_ratios : dict.
+    """
+
+    mesh: str
+    theta: np.ndarray
+    ste: np.ndarray
+    rotation_te: np.ndarray
+    mesh_stiffness: np.ndarray
+    loaded_contact_length: np.ndarray
+    contact_length: np.ndarray
+    torque: float
+    load: float
+    contact_ratios: dict
+    cycles: int = 1
+    iterations: list = field(default_factory=list)
+
+    @property
+    def peak_to_peak(self) -> float:
+        """``max - min`` of the loaded STE [m]."""
+        return float(self.ste.max() - self.ste.min())
+
+    def harmonics(self, n: int = 5) -> np.ndarray:
+        """Amplitudes [m] of mesh orders 1..n of the STE (one-sided, ``2 |c_h|``; zero above
+        the sampling's Nyquist limit)."""
+        c = np.fft.rfft(self.ste) / self.ste.size
+        idx = self.cycles * np.arange(1, n + 1)
+        out = np.zeros(n)
+        ok = idx < (self.ste.size + 1) // 2
+        out[ok] = 2.0 * np.abs(c[idx[ok]])
+        return out
+
+    def to_dict(self, n_harmonics: int = 5) -> dict:
+        k = self.mesh_stiffness
+        return {"mesh": self.mesh, "torque_N_m": self.torque, "load_N": self.load,
+                "contact_ratios": self.contact_ratios,
+                "ste_peak_to_peak_um": self.peak_to_peak * 1e6,
+                "ste_mean_um": float(self.ste.mean()) * 1e6,
+                "ste_harmonics_um": (self.harmonics(n_harmonics) * 1e6).tolist(),
+                "mesh_stiffness_mean_N_per_m": float(k.mean()),
+                "mesh_stiffness_fluctuation_N_per_m": float(k.max() - k.min()),
+                "mesh_stiffness_fluctuation_percent": float(100 * (k.max() - k.min()) / k.mean()),
+                "theta_deg": np.degrees(self.theta).tolist(),
+                "ste_um": (self.ste * 1e6).tolist(),
+                "rotation_te_um": (self.rotation_te * 1e6).tolist(),
+                "mesh_stiffness_N_per_m": k.tolist()}
+
+
+def contact_ratios(mesh: TimeVaryingMesh) -> dict:
+    """ISO 21771 contact ratios of an involute mesh (line meshes: the given ``contact_ratio``)."""
+    if mesh.kind == "involute":
+        p = mesh.pair
+        return {"transverse": p.transverse_contact_ratio, "overlap": p.overlap_ratio,
+                "total": p.total_contact_ratio}
+    return {"transverse": mesh.contact_ratio, "overlap": 0.0, "total": mesh.contact_ratio}
+
+
+def pitch_point_row(mesh: TimeVaryingMesh, centres, bodies, angles=(0.0, 0.0)) -> np.ndarray:
+    """Row (n1 + n2,) of the relative displacement along ``p`` at the pitch point (mid contact):
+    the transmission error as a displacement along the line of action."""
+    i, j = mesh.gears
+    pt = mesh.pitch_row_point()[None, :]
+    from gearsim.elements.mesh.time_varying import rotated_shapes
+    u1, u2 = np.ascontiguousarray(pt - centres[i]), np.ascontiguousarray(pt - centres[j])
+    S1 = rotated_shapes(bodies[i], u1, np.array([angles[0]], dtype=float))
+    S2 = rotated_shapes(bodies[j], u2, np.array([angles[1]], dtype=float))
+    return mesh_rows_kernel(u1, u2, np.ascontiguousarray(mesh.normal[None, :]), S1, S2)[0]
+
+
+def solve_unilateral(K, F, G, w, e, x0=None, tol: float = 1e-10, max_iter: int = 100):
+    """Minimise ``1/2 x^T K x - F^T x + 1/2 sum_q w_q max(g_q x - e_q, 0)^2``.
+
+    Semismooth Newton on the active set ``{q: g_q x > e_q}`` with Armijo backtracking (the
+    energy is convex and continuously differentiable).
+
+    Returns
+    -------
+    x : (n,) array; iterations : int
+
+    Raises
+    ------
+    CaseError
+        If the loaded system is singular (a gear not held in some direction).
+    """
+    n = K.shape[0]
+    x = np.zeros(n) if x0 is None else np.array(x0, dtype=float)
+
+    def energy(y):
+        d = np.maximum(G @ y - e, 0.0)
+        return 0.5 * y @ (K @ y) - F @ y + 0.5 * np.sum(w * d * d)
+
+    def residual(y):
+        return K @ y - F + G.T @ (w * np.maximum(G @ y - e, 0.0))
+
+    for it in range(1, max_iter + 1):
+        # first step from scratch: every slice in contact (the linear solution)
+        act = np.ones(G.shape[0], bool) if (it == 1 and x0 is None) else G @ x - e > 0.0
+        r = residual(x)
+        Kt = K + G[act].T @ (w[act, None] * G[act])
+        try:
+            dx = scipy.linalg.solve(Kt, -r, assume_a="sym")
+        except (scipy.linalg.LinAlgError, ValueError):
+            dx = None
+        if dx is None or not np.all(np.isfinite(dx)):
+            raise CaseError("static STE: the loaded gears are not held (singular stiffness); "
+                            "give both gears shafts or use dofs = torsion")
+        e0, t, slope = energy(x), 1.0, r @ dx
+        while t > 1e-12 and energy(x + t * dx) > e0 + 1e-4 * t * slope:
+            t *= 0.5
+        x = x + t * dx
+        r = residual(x)
+        scale = max(np.abs(F).max(), np.abs(K @ x).max(), np.abs(G.T @ (w * (G @ x))).max())
+        if np.abs(r).max() <= tol * scale:
+            return x, it
+    raise CaseError(f"static STE: contact iteration did not converge in {max_iter} steps")
+
+
+def loaded_static_te(model, mesh=0, torque: float | None = None, samples: int = 64,
+                     slices: int | None = None, dofs: str = "all",
+                     cycles: int = 1) -> StaticTEResult:
+    """Loaded static transmission error of one mesh over one mesh cycle.
+
+    Parameters
+    ----------
+    model : LTIModel or Case
+        The assembled model (``gearsim.assembly.lti.build_lti_model``) or a case.
+    mesh : int or str
+        Which mesh (index or name).
+    torque : float, optional
+        Torque on the mesh's driving gear [N m]; default ``[operating] torque``.
+    samples : int
+        Mesh positions per mesh cycle (uniform, ``theta_k = k T / samples``).
+    slices : int, optional
+        Slices per contact line (default the mesh's ``slices``).
+    dofs : {"all", "torsion"}
+        ``"all"``: every coordinate of the two gears (bodies, shafts) except the driven gear's
+        rotation; ``"torsion"``: only the driving gear's rotation (rigid gears and bearings).
+
+    Raises
+    ------
+    CaseError
+        For a bad mesh, a missing torque, or a line mesh without tooth counts.
+    """
+    if isinstance(model, Case):
+        from gearsim.assembly.lti import build_lti_model
+        model = build_lti_model(model)
+    case = model.case
+    names = [m.name for m in case.meshes]
+    if isinstance(mesh, str):
+        if mesh not in names:
+            raise CaseError(f"--mesh = {mesh}: not a mesh; meshes: {', '.join(names)}")
+        mesh = names.index(mesh)
+    if not 0 <= int(mesh) < len(names):
+        raise CaseError(f"mesh = {mesh!r}: the case has {len(names)} mesh(es)")
+    spec = case.meshes[int(mesh)]
+    if torque is None:
+        torque = case.operating.torque
+    if torque is None or not math.isfinite(torque) or torque <= 0:
+        raise CaseError(f"torque = {torque!r}: give a positive torque (--torque 100Nm or "
+                        f"[operating] torque)")
+    if dofs not in ("all", "torsion"):
+        raise CaseError(f"dofs = {dofs!r}: must be 'all' or 'torsion'")
+    if samples < 4:
+        raise CaseError(f"samples = {samples!r}: must be >= 4")
+    tvm = TimeVaryingMesh(case, spec, model.centres, slices)
+    if tvm.mesh_period is None:
+        raise CaseError(f"meshes {spec.name}: a line mesh needs tooth counts (teeth = [z1, z2]) "
+                        f"for a mesh cycle")
+    exc = MeshExcitation(tvm)
+    i, j = tvm.gears
+    dofs_ij = np.concatenate([model.gear_dofs(i), model.gear_dofs(j)])
+    n1 = model.offsets[i + 1] - model.offsets[i]
+    held = n1 + 5                                  # driven gear's rotation about z
+    if dofs == "torsion":
+        keep = np.array([5])
+    else:
+        keep = np.array([k for k in range(dofs_ij.size) if k != held])
+    Ks = (model.K_ff + model.K_sb)[np.ix_(dofs_ij, dofs_ij)][np.ix_(keep, keep)]
+    F = np.zeros(dofs_ij.size)
+    F[5] = tvm.drive_sense * torque
+    F = F[keep]
+    if not (isinstance(cycles, (int, np.integer)) and cycles >= 1):
+        raise CaseError(f"cycles = {cycles!r}: must be an integer >= 1")
+    theta = tvm.mesh_period * np.arange(samples * cycles) / samples
+    sl = tvm.slices(theta)
+    angles = (model.orientations[i], model.orientations[j])
+    G_all = slice_rows(tvm, sl, model.centres, model.bodies, angles)[:, keep]
+    e_all = exc.separation(sl)
+    w_all = sl.weights
+    row = pitch_point_row(tvm, model.centres, model.bodies, angles)[keep]
+    arm = abs(row[np.where(keep == 5)[0][0]])
+    n_pos = theta.size
+    ste, rte, kmesh, lload, its = (np.zeros(n_pos) for _ in range(5))
+    k_rot = int(np.where(keep == 5)[0][0])
+    for t in range(n_pos):
+        on = sl.sample == t
+        G, w, e = G_all[on], w_all[on], e_all[on]
+        x, it = solve_unilateral(Ks, F, G, w, e)
+        act = G @ x - e > 0.0
+        ste[t] = row @ x
+        rte[t] = tvm.drive_sense * arm * x[k_rot]
+        kmesh[t] = w[act].sum()
+        lload[t] = sl.lengths[on][act].sum()
+        its[t] = it
+    return StaticTEResult(spec.name, theta, ste, rte, kmesh, lload, sl.contact_length(),
+                          float(torque), float(torque / arm), contact_ratios(tvm), int(cycles),
+                          its.astype(int).tolist())
+
+
+def plot_static_te(result: StaticTEResult, path: str) -> str:
+    """Write a figure of the loaded STE and the mesh stiffness against ``theta*``."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    cyc = result.theta / (result.theta[1] - result.theta[0]) / (result.theta.size / result.cycles)
+    a1.plot(cyc, result.ste * 1e6, ".-")
+    a1.set_ylabel("loaded STE [µm]")
+    a1.set_title(f"mesh {result.mesh}: T = {result.torque:.4g} N m, peak-to-peak "
+                 f"{result.peak_to_peak * 1e6:.3g} µm")
+    a2.plot(cyc, result.mesh_stiffness * 1e-6, ".-")
+    a2.set_ylabel("mesh stiffness [N/µm]")
+    a2.set_xlabel("mesh position θ* [mesh cycles]")
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

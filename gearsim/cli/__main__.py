@@ -1,0 +1,7 @@
+"""``python -m gearsim.cli``."""
+
+import sys
+
+from gearsim.cli import main
+
+sys.exit(main())

@@ -1,0 +1,112 @@
+"""``gearsim campbell CASE --speed 0:10000rpm [--orders 1,2,3] [--rotation-terms]``: natural
+frequencies against speed with mesh- and shaft-order lines, crossings marked, modes tracked by
+MAC."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+
+from gearsim.errors import CaseError
+
+
+def add_parser(sub):
+    """Register the subcommand on the ``gearsim`` argument parser."""
+    p = sub.add_parser(
+        "campbell", help="Campbell diagram: frequencies vs speed, order lines, crossings",
+        description="Natural frequencies against input speed (LTI model, eq. 45; with "
+                    "--rotation-terms the stationary-frame model of turning flexible plate "
+                    "bodies, whose travelling waves split as f +- n f_shaft), with mesh-order "
+                    "lines f = k f_mesh and shaft-order lines f = k f_shaft, their crossings "
+                    "with the mode lines, and each mode followed through crossings and veering "
+                    "by MAC.")
+    p.add_argument("case", help="path to a TOML case file")
+    p.add_argument("--speed", required=True, metavar="A:B[:N][rpm]",
+                   help="input speeds in rpm, e.g. 0:10000rpm (N = 101 by default)")
+    p.add_argument("--orders", default="1,2,3", metavar="K1,K2,...",
+                   help="mesh and shaft orders (default 1,2,3)")
+    p.add_argument("--rotation-terms", action="store_true",
+                   help="turning flexible bodies seen from the stationary mesh (plate bodies "
+                        "with complete cos/sin pairs: odd n_circumferential, no holes); rigid "
+                        "gears are unchanged")
+    p.add_argument("--modes", type=int, default=None, metavar="N",
+                   help="modes followed (default: those below 1.1 x the highest order line, "
+                        "at most 30)")
+    p.add_argument("--rigid", action="store_true", help="treat every gear body as rigid")
+    p.add_argument("--mac-min", type=float, default=0.8, metavar="X",
+                   help="smallest MAC between steps before the step is refined (default 0.8)")
+    p.add_argument("--plot", nargs="?", const="", default=None, metavar="PNG",
+                   help="write the diagram (default <case name>.campbell.png)")
+    p.add_argument("--json", action="store_true",
+                   help="print speeds, tracked frequencies, order lines and crossings as JSON")
+    p.set_defaults(func=run)
+
+
+def parse_speeds(text: str, n_default: int = 101) -> np.ndarray:
+    """``A:B[:N][rpm|rad/s]`` or ``V1,V2,...`` -> speeds in rpm (>= 0, increasing)."""
+    from gearsim.analyses.stability import with_default_count
+    from gearsim.jobs.grid import parse_axis
+    from gearsim.case.units import to_si
+    _, values, unit = parse_axis(f"speed={with_default_count(text, n_default)}", "--speed")
+    unit = unit or "rpm"
+    try:
+        per = to_si(f"1 {unit}", "speed") / to_si("1 rpm", "speed")
+    except ValueError:
+        raise CaseError(f"--speed {text}: {unit!r} is not a speed unit; use rpm or rad/s") from None
+    values = np.sort(values) * per
+    if values[0] < 0 or values.size < 2:
+        raise CaseError(f"--speed {text}: give at least two speeds >= 0, e.g. 0:10000rpm")
+    return values
+
+
+def parse_orders(text: str) -> list:
+    """``1,2,3`` -> [1, 2, 3] (whole numbers >= 1)."""
+    try:
+        orders = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise CaseError(f"--orders {text}: give whole numbers >= 1, e.g. 1,2,3") from None
+    if not orders or min(orders) < 1 or len(set(orders)) != len(orders):
+        raise CaseError(f"--orders {text}: give distinct whole numbers >= 1, e.g. 1,2,3")
+    return orders
+
+
+def run(args) -> int:
+    """Run the subcommand; returns the exit status."""
+    from gearsim.analyses.campbell import campbell
+    from gearsim.case.loader import load_case
+    case = load_case(args.case)
+    if args.rigid:
+        from gearsim.case.spec import with_rigid_bodies
+        case = with_rigid_bodies(case)
+    if not 0 < args.mac_min < 1:
+        raise CaseError(f"--mac-min {args.mac_min}: must be in (0, 1)")
+    if args.modes is not None and args.modes < 1:
+        raise CaseError(f"--modes {args.modes}: must be at least 1")
+    diagram = campbell(case, parse_speeds(args.speed), n_modes=args.modes,
+                       orders=parse_orders(args.orders), rotation_terms=args.rotation_terms,
+                       mac_min=args.mac_min)
+    plot = None
+    if args.plot is not None:
+        default = f"{os.path.splitext(os.path.basename(args.case))[0]}.campbell.png"
+        plot = diagram.plot(args.plot or default)
+    if args.json:
+        d = diagram.to_dict()
+        if plot:
+            d["plot"] = plot
+        print(json.dumps(d, indent=1))
+        return 0
+    s = diagram.speed_rpm
+    print(f"{diagram.case_name}: {diagram.frequencies_hz.shape[1]} modes over {s[0]:g}.."
+          f"{s[-1]:g} rpm ({s.size} speeds){', rotation terms' if diagram.rotation_terms else ''}")
+    for j, (m, lab) in enumerate(zip(diagram.mode_numbers, diagram.labels)):
+        f = diagram.frequencies_hz[:, j]
+        print(f"  mode {m:>3} {lab:<36} {f[0]:10.1f} .. {f[-1]:10.1f} Hz")
+    print(f"  {len(diagram.crossings)} crossings with order lines:")
+    for c in diagram.crossings:
+        print(f"    mode {c.mode:>3} x {c.line.label:<22} at {c.speed_rpm:10.1f} rpm, "
+              f"{c.frequency_hz:9.1f} Hz")
+    if plot:
+        print(f"  plot: {plot}")
+    return 0

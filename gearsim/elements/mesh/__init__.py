@@ -1,0 +1,1 @@
+"""gearsim/elements/mesh."""

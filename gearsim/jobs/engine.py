@@ -1,0 +1,329 @@
+"""The sweep engine: run a point function over a sweep space, checkpointing every point.
+
+:func:`run_sweep` is the one engine behind every grid study. Given a sweep space (a
+:class:`~gearsim.jobs.grid.Grid` of axes, or a list of point dicts) and a picklable point
+function ``func(point) -> {name: float or ndarray}``, it
+
+* runs the points on the chosen executor (``serial``, ``local`` processes or ``dask``), BLAS at
+  one thread everywhere, so that every executor gives the same numbers bit for bit;
+* stores each finished point at once in ``<out>.parts/`` (atomic writes,
+  :mod:`gearsim.jobs.store`): Ctrl-C or SIGKILL loses nothing already done, and
+  ``resume=True`` continues without recomputing finished points, after checking that the
+  stored sweep is the same (case hash, space, point function);
+* records a point that raises as failed, with its exception, and goes on;
+* assembles the points, ordered by index whatever the completion order, into an
+  :class:`xarray.Dataset` (:mod:`gearsim.jobs.dataset`) written atomically to ``out``
+  (netCDF4/HDF5, :mod:`gearsim.results.io`), then removes the parts folder.
+
+The point function declares the dimensions of its array outputs by an attribute
+``dims = {"frequency_hz": ("mode",)}`` (and their coordinates by ``coords``), or they are given
+to :func:`run_sweep`; it may define ``sweep_id``, a text naming what it computes with which
+settings, checked on resume (default: its qualified name and partial arguments).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import json
+import os
+import shutil
+import sys
+from dataclasses import dataclass, field
+
+from gearsim.errors import CaseError
+from gearsim.jobs.dataset import build_dataset, records_from_dataset, sweep_dims
+from gearsim.jobs.executors import make_executor
+from gearsim.jobs.grid import as_space, space_from_dict
+from gearsim.jobs.progress import progress_bar
+from gearsim.jobs.point import function_identity, short_hash
+from gearsim.jobs.store import PartStore, PointRecord
+
+FORMAT = "gearsim-sweep-1"
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a sweep; the message says how many points are stored and how to resume."""
+
+
+@dataclass
+class SweepRun:
+    """What :func:`run_sweep` did.
+
+    Attributes
+    ----------
+    dataset : xarray.Dataset
+    path : str
+        The result file.
+    computed : list of int
+        Indices of the points computed in this run (in completion order).
+    reused : int
+        Points taken from an earlier, interrupted run.
+    """
+    dataset: object
+    path: str
+    computed: list = field(default_factory=list)
+    reused: int = 0
+
+    @property
+    def n_failed(self) -> int:
+        """Points whose status is not ok."""
+        return int((self.dataset["status"].values != "ok").sum())
+
+
+def parts_folder(out: str) -> str:
+    """The checkpoint folder of result ``out``: ``<out>.parts``."""
+    return os.fspath(out) + ".parts"
+
+
+def sweep_definition(func, space, case_text: str | None, dims: dict | None) -> dict:
+    """The JSON-able definition checked on resume (its hash names the sweep)."""
+    d = {"format": FORMAT,
+         "case_hash": short_hash(case_text) if case_text is not None else "",
+         "space": space.to_dict(),
+         "function": function_identity(func),
+         "dims": {k: list(v) for k, v in sorted((dims or {}).items())}}
+    return json.loads(json.dumps(d, sort_keys=True))
+
+
+def definition_hash(definition: dict) -> str:
+    """SHA-256 of a sweep definition (canonical JSON); stored in every part file."""
+    return short_hash(json.dumps(definition, sort_keys=True))
+
+
+def _difference(stored: dict, current: dict) -> str:
+    """'' if the definitions agree, else what differs (one line)."""
+    if stored.get("format") != current["format"]:
+        return f"it was written in format {stored.get('format')!r}, not {current['format']!r}"
+    if stored.get("case_hash") != current["case_hash"]:
+        return (f"it was made from a different case (case hash "
+                f"{str(stored.get('case_hash'))[:12]}..., this case {current['case_hash'][:12]}...)")
+    if stored.get("space") != current["space"]:
+        try:
+            was = space_from_dict(stored["space"]).describe()
+        except (KeyError, TypeError, ValueError):
+            was = "unreadable"
+        now = space_from_dict(current["space"]).describe()
+        return f"its grid differs (stored: {was}; now: {now})"
+    if stored.get("function") != current["function"]:
+        return (f"the point function or its settings differ (stored: {stored.get('function')}; "
+                f"now: {current['function']})")
+    if stored.get("dims") != current["dims"]:
+        return f"the output dimensions differ (stored: {stored.get('dims')}; now: {current['dims']})"
+    return ""
+
+
+def _netcdf_attrs(attrs: dict) -> dict:
+    out = {}
+    for k, v in attrs.items():
+        if v is None:
+            continue
+        out[k] = int(v) if isinstance(v, bool) else v
+    return out
+
+
+def run_sweep(func, space, out: str, *, executor="serial", workers: int | None = None,
+              scheduler: str | None = None, resume: bool = False, overwrite: bool = False,
+              retry_failed: bool = False, dims: dict | None = None, coords: dict | None = None,
+              case_text: str | None = None, attrs: dict | None = None, progress=None,
+              keep_parts: bool = False, desc: str = "sweep") -> SweepRun:
+    """Run ``func`` over every point of ``space`` and save the labelled result to ``out``.
+
+    Parameters
+    ----------
+    func : callable
+        ``func(point_dict) -> {name: float or ndarray}``; picklable (a module-level function,
+        a :func:`functools.partial` of one, or an instance of a module-level class) for the
+        ``local`` and ``dask`` executors. Deterministic, for resumed and parallel runs to match.
+    space : Grid, list of Axis, or list of dict
+        The points.
+    out : str
+        Result file (``.nc``); checkpoints go to ``out + ".parts"``.
+    executor : {"serial", "local", "dask"} or executor object
+        Where points run (:mod:`gearsim.jobs.executors`).
+    workers : int, optional
+        Processes (local) or local-cluster workers (dask); default all cores.
+    scheduler : str, optional
+        Dask scheduler address, ``tcp://host:8786``.
+    resume : bool
+        Continue an interrupted sweep stored at ``out`` (refused if it is another sweep).
+    overwrite : bool
+        Discard an existing result / checkpoint at ``out`` and start again.
+    retry_failed : bool
+        On resume, compute the points recorded as failed again.
+    dims, coords : dict, optional
+        Output dimensions and their coordinates (default: ``func.dims``, ``func.coords``).
+    case_text : str, optional
+        The case TOML; stored in the result with its hash, and checked on resume.
+    attrs : dict, optional
+        Extra dataset attributes.
+    progress : bool, optional
+        Show a tqdm bar (default: when stderr is a terminal).
+    keep_parts : bool
+        Keep the parts folder after the result is written.
+
+    Returns
+    -------
+    SweepRun
+
+    Raises
+    ------
+    CaseError
+        When ``out`` already holds a result or checkpoint and neither ``resume`` nor
+        ``overwrite`` is given, or when resuming a different sweep.
+    SweepInterrupted
+        On Ctrl-C (every finished point is stored).
+    """
+    space = as_space(space)
+    n = len(space)
+    dims = dict(dims if dims is not None else (_declared(func, "dims") or {}))
+    coords = coords if coords is not None else _declared(func, "coords")
+    definition = sweep_definition(func, space, case_text, dims)
+    dhash = definition_hash(definition)
+    out = os.fspath(out)
+    store = PartStore(parts_folder(out))
+    if resume and overwrite:
+        raise CaseError("--resume and --overwrite exclude each other: pick one")
+    if overwrite:
+        _remove_previous(out, store)
+
+    records, finished = _previous(out, store, definition, space, resume, retry_failed)
+    if finished is not None:
+        return SweepRun(finished, out, [], n)
+    os.makedirs(store.folder, exist_ok=True)
+    lock = _lock(store)
+    try:
+        store.create(definition)
+        for rec in records.values():  # a consolidated result re-opened to retry its failures
+            if rec.status == "ok":
+                store.write(rec, dhash)
+        store.remove_temporary()
+        records, _bad = store.scan(dhash, n)
+        todo = [i for i in range(n)
+                if i not in records or (retry_failed and records[i].status != "ok")]
+        reused = n - len(todo)
+        computed = _compute(func, space, todo, store, dhash, records, executor, workers,
+                            scheduler, progress, desc, reused)
+        attrs_all = {"title": f"gearsim sweep over {', '.join(space.names)}",
+                     "gearsim_version": _version(), "case_hash": definition["case_hash"],
+                     "case_toml": case_text if case_text is not None else "",
+                     "sweep_definition": json.dumps(definition, sort_keys=True),
+                     "definition_hash": dhash, "sweep_dims": json.dumps(list(sweep_dims(space))),
+                     "point_function": definition["function"], "n_points": n,
+                     "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
+        attrs_all.update(attrs or {})
+        ds = build_dataset(records, space, dims, coords, _netcdf_attrs(attrs_all),
+                           _declared(func, "var_attrs"))
+        ds.attrs["n_failed"] = int((ds["status"].values != "ok").sum())
+        from gearsim.results.io import save_result
+        save_result(ds, out)
+    finally:
+        if lock is not None:
+            lock.close()
+    if not keep_parts:
+        shutil.rmtree(store.folder, ignore_errors=True)
+    return SweepRun(ds, out, computed, reused)
+
+
+def _previous(out: str, store: PartStore, definition: dict, space, resume: bool,
+              retry_failed: bool) -> tuple:
+    """What an earlier run left at ``out``: ``(records to re-store, finished dataset)``.
+
+    A checkpoint folder is continued (its parts are read later); a consolidated result is
+    returned as finished, or re-opened as records when its failed points are to be retried.
+    Anything there without ``resume`` (or from another sweep) raises :class:`CaseError`.
+    """
+    if store.exists() and store.stored_indices():  # (an empty folder holds nothing to keep)
+        stored = store.read_definition()
+        if not resume:
+            raise CaseError(f"{store.folder} holds an unfinished sweep: add --resume to continue "
+                            f"it, or --overwrite to start again")
+        why = _difference(stored, definition) if stored is not None else ""
+        if why:
+            raise CaseError(f"--resume {out}: {why}; use --overwrite to start again, or "
+                            f"another --out")
+        return {}, None
+    if not os.path.exists(out):
+        return {}, None
+    if not resume:
+        raise CaseError(f"{out} exists: add --overwrite to replace it, or --resume to "
+                        f"complete it")
+    from gearsim.results.io import load_result
+    old = load_result(out)
+    try:
+        why = _difference(json.loads(old.attrs.get("sweep_definition", "{}")), definition)
+    except ValueError:
+        why = "its sweep definition cannot be read"
+    if why:
+        raise CaseError(f"--resume {out}: {why}; use --overwrite to start again, or "
+                        f"another --out")
+    records = records_from_dataset(old, space)
+    if retry_failed and any(r.status != "ok" for r in records.values()):
+        return records, None
+    return {}, old
+
+
+def _compute(func, space, todo, store, dhash, records, executor, workers, scheduler, progress,
+             desc, reused) -> list:
+    """Run the points ``todo``, storing each as it finishes; returns their completion order."""
+    computed: list = []
+    if not todo:
+        return computed
+    own = isinstance(executor, str)
+    ex = make_executor(executor, workers=workers, scheduler=scheduler)
+    bar = progress_bar(len(space), desc, "point", enabled=progress, initial=reused)
+    failed = sum(1 for r in records.values() if r.status != "ok")
+    try:
+        with contextlib.closing(ex.run(func, [(i, space.point(i)) for i in todo])) as results:
+            for i, (status, outputs, reason) in results:
+                rec = PointRecord(i, status, outputs, reason)
+                store.write(rec, dhash)
+                records[i] = rec
+                computed.append(i)
+                failed += status != "ok"
+                bar.update(1)
+                if failed:
+                    bar.set_postfix(failed=failed, refresh=False)
+    except KeyboardInterrupt:
+        done = len(records)
+        raise SweepInterrupted(f"interrupted: {done} of {len(space)} points are stored in "
+                               f"{store.folder}; run again with --resume to continue") from None
+    finally:
+        bar.close()
+        if own:
+            ex.close()
+    return computed
+
+
+def _declared(func, name: str):
+    """An attribute the point function declares (``dims``, ``coords``, ``var_attrs``), looked
+    up through :func:`functools.partial` wrappers."""
+    while func is not None:
+        value = getattr(func, name, None)
+        if value is not None:
+            return value
+        func = getattr(func, "func", None)
+    return None
+
+
+def _lock(store: PartStore):
+    try:
+        return store.lock()
+    except BlockingIOError:
+        raise CaseError(f"{store.folder} is in use by another running sweep; wait for it or "
+                        f"stop it first") from None
+
+
+def _remove_previous(out: str, store: PartStore) -> None:
+    if store.exists():
+        if store.read_definition() is None and store.stored_indices():
+            raise CaseError(f"--overwrite: {store.folder} does not look like a gearsim sweep "
+                            f"checkpoint (no sweep.json); remove it yourself")
+        shutil.rmtree(store.folder)
+    if os.path.exists(out):
+        os.remove(out)
+
+
+def _version() -> str:
+    from gearsim import __version__
+    return __version__

@@ -1,1 +1,0 @@
-"""Numba-compiled kernels over plain arrays (no gearsim objects in here)."""
