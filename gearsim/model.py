@@ -206,6 +206,7 @@ class Model:
                 f"{len(self.case.meshes)} meshes, {len(self.case.shafts)} shafts>")
 
     # -------------------------------------------------------------- analyses
+    check = _Analysis("check", "check")
     modal = _Analysis("modal", "modal")
     orientation_study = _Analysis("studies", "orientation_study")
     convergence_study = _Analysis("studies", "convergence_study")
