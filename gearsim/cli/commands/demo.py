@@ -21,8 +21,8 @@ def add_parser(sub):
 
 
 def find_demo_case() -> str:
-    here = os.path.dirname(os.path.abspath(__file__))
-    for root in (os.getcwd(), os.path.dirname(os.path.dirname(here))):
+    checkout = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..", ".."))
+    for root in (os.getcwd(), checkout):
         path = os.path.join(root, DEMO_CASE)
         if os.path.isfile(path):
             return path
