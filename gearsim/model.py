@@ -221,6 +221,13 @@ class Model:
     campbell = _Analysis("campbell", "campbell")
     study = _Analysis("study", "study")
 
+    def report(self, path, *, quick: bool = False, sections=None, verbose: bool = False) -> str:
+        """Write one self-contained HTML page about the case (modes, FRF, static TE, DTE, HB
+        speed sweep, Campbell diagram, stability chart) to ``path``; returns the path. See
+        :func:`gearsim.results.report.build_report`."""
+        from gearsim.results.report import build_report
+        return build_report(self, path, quick=quick, sections=sections, verbose=verbose)
+
 
 #: The analyses of :class:`Model`: method name -> "module.function" in :mod:`gearsim.analyses`.
 ANALYSES = {k: f"{v.module}.{v.name}" for k, v in vars(Model).items() if isinstance(v, _Analysis)}

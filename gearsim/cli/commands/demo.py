@@ -31,10 +31,11 @@ def find_demo_case() -> str:
 
 
 def run(args) -> int:
-    from gearsim.results.report import build_report
+    import gearsim
     case = args.case or find_demo_case()
     os.makedirs(args.out, exist_ok=True)
     t0 = time.perf_counter()
-    path = build_report(case, os.path.join(args.out, "report.html"), quick=True, verbose=True)
+    path = gearsim.load(case).report(os.path.join(args.out, "report.html"), quick=True,
+                                     verbose=True)
     print(f"demo finished in {time.perf_counter() - t0:.1f} s: open {path}")
     return 0

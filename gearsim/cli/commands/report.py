@@ -20,8 +20,8 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from gearsim.results.report import build_report
+    import gearsim
     out = args.out or f"report_{os.path.splitext(os.path.basename(args.case))[0]}.html"
-    path = build_report(args.case, out, quick=args.quick)
+    path = gearsim.load(args.case).report(out, quick=args.quick)
     print(f"wrote {path}")
     return 0
