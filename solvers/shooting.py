@@ -92,7 +92,7 @@ class PeriodicOrbit(SteadyState):
 def periodic_orbit(system, *, method: str = "auto", backend: str = "auto", rtol: float = 1e-10,
                    x0=None, v0=None, tol: float = 1e-10, max_iter: int = 20,
                    transient_periods: int = 10, samples: int = 64,
-                   h_omega: float = 0.15, stages: int = 4,
+                   h_omega: float = 0.5, stages: int = 4,
                    **integrate_kwargs) -> PeriodicOrbit:
     """Periodic steady state of ``system`` (excitation period ``T``), sections at ``t = 0``.
 
@@ -122,8 +122,9 @@ def periodic_orbit(system, *, method: str = "auto", backend: str = "auto", rtol:
         Samples per period of the returned orbit.
     h_omega : float
         Linear method: Gauss-Legendre step times the fastest rate of the system
-        (``sqrt(max |eig M^-1 K|) + max |eig M^-1 C| + H_max omega``); 0.15 with 4 stages gives
-        the propagator to about 1e-12 (see :mod:`solvers.floquet`).
+        (``sqrt(max |eig M^-1 K|) + max |eig M^-1 C| + H_max omega``). With 4 stages (order 8)
+        0.5 gives orbit and multipliers within 1e-14 of a run at 0.05 on ``random_ltv(n=11)``
+        (7e-13 at 1.2; :mod:`solvers.floquet` uses 0.15 for its monodromy).
     stages : int
         Gauss-Legendre stages (order ``2 stages``).
     **integrate_kwargs
@@ -227,7 +228,7 @@ def _trig_stacks(S):
     return np.ascontiguousarray(Pc[:last + 1]), np.ascontiguousarray(Ps[:last + 1])
 
 
-def propagators(system: PeriodicSystem, samples: int, h_omega: float = 0.15, stages: int = 4):
+def propagators(system: PeriodicSystem, samples: int, h_omega: float = 0.5, stages: int = 4):
     """Propagators ``Y(t_k)``, ``t_k = k T / samples``, k = 1..samples, of the augmented system
     (:func:`augmented`), state ``[x, x_{n+1}, v, v_{n+1}]``; ``Y(T)`` is the last. One pass of
     the Gauss-Legendre kernel with at least ``T w_fast / h_omega`` steps per period."""
