@@ -33,7 +33,9 @@ one :class:`~solvers.periodic.PeriodicSystem`.
 Outputs per mesh (:func:`dte_metrics`): mean, RMS of the alternating part, peak-to-peak and
 the amplitudes of the mesh orders (base harmonic ``order x N_m`` for a mesh with ``N_m`` cycles
 per base period) of the DTE output ``"dte:<mesh>"`` (the relative displacement along the mesh
-normal at the pitch point). Storage, plots and summaries: :mod:`gearsim.analyses.hb_sweep.output`.
+normal at the pitch point). The sweeps: :mod:`gearsim.analyses.hb_sweep.solve`; the result:
+:mod:`gearsim.analyses.hb_sweep.output`; checkpoints: :mod:`gearsim.analyses.hb_sweep.store`; the
+public driver: :func:`gearsim.analyses.hb_sweep.hb_sweep` (:mod:`gearsim.analyses.hb_sweep.run`).
 """
 
 from __future__ import annotations
@@ -73,9 +75,9 @@ class SweepSettings:
     nonlinear : bool
         NLTV: mesh contact springs with contact loss and backlash.
     torque : float, optional
-        Input torque [N m] (default the case's ``[operating] torque``).
-    damping : float, optional
-        Modal damping ratio replacing ``[damping] modal_ratio``.
+        Input torque [N m] (default the case's ``[operating] torque``). The modal damping is the
+        case's ``[damping] modal_ratio`` (:func:`gearsim.analyses.hb_sweep.hb_sweep` sets it
+        through ``model.with_damping``).
     samples : int
         Samples per cycle of the fastest mesh (``build_periodic_system``).
     slices, cells_per_pitch : int, optional
@@ -105,7 +107,6 @@ class SweepSettings:
     modes: Optional[int] = None
     nonlinear: bool = False
     torque: Optional[float] = None
-    damping: Optional[float] = None
     samples: int = 32
     slices: Optional[int] = None
     cells_per_pitch: int = 4
@@ -130,8 +131,6 @@ class SweepSettings:
              "must be a whole number >= 1")
         need("modes", self.modes, self.modes is None or (_is_int(self.modes) and self.modes >= 1),
              "must be a whole number >= 1")
-        need("damping", self.damping, self.damping is None or 0 <= self.damping < 1,
-             "a modal damping ratio in [0, 1)")
         need("samples", self.samples, _is_int(self.samples) and self.samples >= 4,
              "must be a whole number >= 4")
         need("stability", self.stability, self.stability in STABILITY,
@@ -269,8 +268,6 @@ def build_speed_model(case, settings: SweepSettings = SweepSettings()) -> SpeedM
     from solvers.eigen import undamped_modes
 
     settings.validate()
-    if settings.damping is not None:
-        case = dataclasses.replace(case, modal_damping_ratio=float(settings.damping))
     model = build_lti_model(case)
     system = build_periodic_system(model, speed=1.0, torque=settings.torque,
                                    samples=settings.samples, nonlinear=settings.nonlinear,
@@ -291,7 +288,8 @@ def build_speed_model(case, settings: SweepSettings = SweepSettings()) -> SpeedM
     if not np.any(system.C) and not (nl is not None and np.any(nl.c_samples)):
         raise CaseError("the model has no damping ([damping] modal_ratio, meshes[].damping_ratio "
                         "and damping_proportional are all 0): its steady response is unbounded at "
-                        "every resonance; give a modal damping ratio (--damping, e.g. 0.02)")
+                        "every resonance; give a modal damping ratio (damping=0.02, or "
+                        "[damping] modal_ratio in the case)")
     K0 = system.K_mean()
     if nl is not None:
         K0 = K0 + nl.B.T @ (nl.k_samples.mean(axis=0)[:, None] * nl.B)
@@ -435,13 +433,3 @@ def where(sm: SpeedModel, omega: float) -> str:
                    if f > 0)
     return f"{rpm:.6g} rpm (mesh frequency {fm})"
 
-
-_LAZY = {"SweepPoint", "LTVStability", "ltv_sweep", "nltv_branch", "residual_scale_of"}
-
-
-def __getattr__(name):
-    """The sweeps themselves live in :mod:`gearsim.analyses.hb_sweep.solve` (imported on first use)."""
-    if name in _LAZY:
-        from gearsim import speed_sweep_solve
-        return getattr(speed_sweep_solve, name)
-    raise AttributeError(f"module 'gearsim.analyses.hb_sweep.model' has no attribute {name!r}")

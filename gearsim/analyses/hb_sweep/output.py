@@ -1,22 +1,25 @@
-"""Speed-sweep results: the labelled dataset, CSV, the JSON summary and the plot.
+"""The result of a speed sweep: :class:`HBSweepResult` (dataset in SI, summary, plot) and the CSV
+table of the command line.
 
-Dataset (:func:`build_dataset`; written as netCDF4/HDF5 by :func:`gearsim.results.io.save_result`,
-read back by :func:`gearsim.results.io.load_result`):
+Dataset (:func:`build_dataset`; :meth:`HBSweepResult.save` writes it as netCDF4/HDF5,
+:func:`gearsim.open_result` reads it back as an :class:`HBSweepResult`):
 
-* LTV: dimension ``speed`` (input speed [rpm], the sweep's grid); NLTV: dimension ``point``
-  (the branch, in continuation order) with ``speed(point)`` as a coordinate (a branch that turns
-  at folds has several points at one speed);
-* ``mesh`` (names), ``harmonic`` (mesh orders 1..K), ``base_harmonic`` (0..H, harmonics of the
-  base frequency) and ``mesh_frequency(., mesh)`` [Hz];
-* ``dte_mean``, ``dte_rms`` (RMS of the alternating part), ``dte_ptp`` [um] per mesh,
-  ``dte_amplitude`` [um] per mesh order, ``dte_coefficients`` (complex ``Y_k`` [um],
+* LTV: dimension ``speed`` (input speed [rad/s], the sweep's grid); NLTV: dimension ``point``
+  (the branch, in continuation order) with ``speed(point)`` [rad/s] as a coordinate (a branch
+  that turns at folds has several points at one speed);
+* coordinates ``mesh`` (names), ``order`` (mesh orders 1..K), ``base_harmonic`` (0..H,
+  harmonics of the base frequency) and ``mesh_frequency(., mesh)`` [Hz];
+* ``dte_mean``, ``dte_rms`` (RMS of the alternating part), ``dte_peak_to_peak`` [m] per mesh,
+  ``order_amplitude`` [m] per mesh order, ``dte_coefficients`` (complex ``Y_k`` [m],
   ``y = sum_{k=-H..H} Y_k e^{i k theta}``), ``stable`` (1/0, NaN without stability),
   ``max_multiplier``, ``multipliers`` (complex), ``top_energy_fraction``, ``harmonic_change``,
   ``harmonics_converged``, ``residual``, ``bifurcations`` (flags between the previous point and
-  this one), ``fold_speed`` [rpm] (located folds), ``status``/``reason`` (as every sweep result).
+  this one), ``fold_speed`` [rad/s] (located folds), ``status``/``reason`` (as every sweep
+  result).
 
 Attributes: the case text and hash, the definition (JSON) and its hash, the method, modes,
-stability method, damping, torque, ``complete`` ("yes"/"no") and the located folds.
+stability method, modal damping ratio, torque, ``complete`` ("yes"/"no") and the located folds.
+µm and rpm appear only on the plot's axes and in the CSV table (whose header names the units).
 """
 
 from __future__ import annotations
@@ -29,67 +32,74 @@ import math
 
 import numpy as np
 
-RPM = 30.0 / math.pi          # rad/s -> rpm
-UM = 1e6                      # m -> um
+from gearsim.analyses.hb_sweep.model import SpeedModel
+from gearsim.analyses.hb_sweep.solve import LTVStability
+from gearsim.results.base import Result, new_axes
+
+RPM = 30.0 / math.pi          # rad/s -> rpm (display)
+UM = 1e6                      # m -> um (display)
 MARKERS = {"fold": ("o", "tab:red"), "multiplier+1": ("D", "tab:orange"),
            "period-doubling": ("s", "tab:purple"), "neimark-sacker": ("^", "tab:green")}
 
 
-def build_dataset(run):
-    """The :class:`xarray.Dataset` of a :class:`~gearsim.analyses.hb_sweep.run.SpeedSweepRun`."""
+def build_dataset(sm: SpeedModel, points: list, definition: dict, definition_hash: str,
+                  complete: bool, case_text: str):
+    """The :class:`xarray.Dataset` (SI units) of the points of a sweep of ``sm``."""
     import xarray as xr
 
     from gearsim import __version__
-    from gearsim.analyses.hb_sweep.solve import LTVStability
 
-    sm, s = run.model, run.model.settings
-    pts = sorted(run.points, key=lambda p: p.index)
-    nltv = run.definition["method"] == "nltv"
+    s = sm.settings
+    pts = sorted(points, key=lambda p: p.index)
+    nltv = definition["method"] == "nltv"
     dim = "point" if nltv else "speed"
-    speed = np.array([p.speed for p in pts])
-    rpm = np.round(speed * RPM, 9)            # 3000 rpm, not 3000.0000000000005
+    speed = np.array([p.speed for p in pts], dtype=float)
     H = s.harmonics
-    coords = {"mesh": list(sm.meshes), "harmonic": np.arange(1, s.orders + 1),
+    coords = {"mesh": list(sm.meshes), "order": np.arange(1, s.orders + 1),
               "base_harmonic": np.arange(H + 1)}
+    sattrs = {"units": "rad/s", "long_name": "input speed"}
     if nltv:
-        coords["point"] = np.array([p.index for p in pts])
-        coords["speed"] = (dim, rpm, {"units": "rpm", "long_name": "input speed"})
+        coords["point"] = np.array([p.index for p in pts], dtype=np.int64)
+        coords["speed"] = (dim, speed, sattrs)
     else:
-        coords["speed"] = ("speed", rpm, {"units": "rpm", "long_name": "input speed"})
-    fm = sm.mesh_frequency_hz(speed) if len(pts) else np.zeros((0, len(sm.meshes)))
+        coords["speed"] = ("speed", speed, sattrs)
+    n_mesh = len(sm.meshes)
+    fm = sm.mesh_frequency_hz(speed) if len(pts) else np.zeros((0, n_mesh))
     coords["mesh_frequency"] = ((dim, "mesh"), fm, {"units": "Hz", "long_name": "mesh frequency"})
 
-    def stack(key, scale=UM):
-        return np.array([p.metrics[key] for p in pts]) * scale
+    def stack(key, tail=(), dtype=float):
+        if not pts:
+            return np.zeros((0, n_mesh) + tail, dtype)
+        return np.array([p.metrics[key] for p in pts])
 
-    n_mesh = len(sm.meshes)
-    empty = (0, n_mesh)
     data = {
-        "dte_mean": ((dim, "mesh"), stack("mean") if pts else np.zeros(empty),
-                     {"units": "um", "long_name": "mean DTE (static deflection along the mesh normal)"}),
-        "dte_rms": ((dim, "mesh"), stack("rms") if pts else np.zeros(empty),
-                    {"units": "um", "long_name": "RMS of the alternating DTE"}),
-        "dte_ptp": ((dim, "mesh"), stack("ptp") if pts else np.zeros(empty),
-                    {"units": "um", "long_name": "peak-to-peak DTE"}),
-        "dte_amplitude": ((dim, "mesh", "harmonic"),
-                          stack("orders") if pts else np.zeros(empty + (s.orders,)),
-                          {"units": "um", "long_name": "DTE amplitude of the mesh order"}),
+        "dte_mean": ((dim, "mesh"), stack("mean"),
+                     {"units": "m", "long_name": "mean DTE (static deflection along the mesh "
+                      "normal)"}),
+        "dte_rms": ((dim, "mesh"), stack("rms"),
+                    {"units": "m", "long_name": "RMS of the alternating DTE"}),
+        "dte_peak_to_peak": ((dim, "mesh"), stack("ptp"),
+                             {"units": "m", "long_name": "peak-to-peak DTE"}),
+        "order_amplitude": ((dim, "mesh", "order"), stack("orders", (s.orders,)),
+                            {"units": "m", "long_name": "DTE amplitude of the mesh order"}),
         "dte_coefficients": ((dim, "mesh", "base_harmonic"),
-                             stack("coefficients") if pts else np.zeros(empty + (H + 1,), complex),
-                             {"units": "um", "long_name": "complex DTE harmonics Y_k of the base "
+                             stack("coefficients", (H + 1,), complex),
+                             {"units": "m", "long_name": "complex DTE harmonics Y_k of the base "
                               "frequency, y = sum_k Y_k exp(i k theta), k = -H..H"}),
     }
     scalar = {
-        "stable": ([p.stable for p in pts], "", "1: all Floquet multipliers inside the unit circle"),
-        "max_multiplier": ([p.max_multiplier for p in pts], "", "largest Floquet multiplier modulus"),
-        "top_energy_fraction": ([p.metrics["top_fraction"] for p in pts], "",
+        "stable": ([p.stable for p in pts], "1",
+                   "1: all Floquet multipliers inside the unit circle"),
+        "max_multiplier": ([p.max_multiplier for p in pts], "1",
+                           "largest Floquet multiplier modulus"),
+        "top_energy_fraction": ([p.metrics["top_fraction"] for p in pts], "1",
                                 "DTE energy share of the top H//5 harmonics"),
-        "harmonic_change": ([p.harmonic_change for p in pts], "",
+        "harmonic_change": ([p.harmonic_change for p in pts], "1",
                             "DTE change when H is raised, over its peak-to-peak"),
-        "harmonics_converged": ([float(p.converged) for p in pts], "",
+        "harmonics_converged": ([float(p.converged) for p in pts], "1",
                                 "1: top_energy_fraction <= 1e-8 and harmonic_change <= 1e-4"),
-        "residual": ([p.residual for p in pts], "", "relative harmonic-balance residual"),
-        "fold_speed": ([p.fold_speed * RPM for p in pts], "rpm", "located fold on this step"),
+        "residual": ([p.residual for p in pts], "1", "relative harmonic-balance residual"),
+        "fold_speed": ([p.fold_speed for p in pts], "rad/s", "located fold on this step"),
     }
     for name, (vals, units, long) in scalar.items():
         data[name] = (dim, np.asarray(vals, float), {"units": units, "long_name": long})
@@ -99,88 +109,197 @@ def build_dataset(run):
         for i, p in enumerate(pts):
             mult[i, :p.multipliers.size] = p.multipliers
         data["multipliers"] = ((dim, "multiplier"), mult,
-                               {"units": "", "long_name": "Floquet multipliers"})
+                               {"units": "1", "long_name": "Floquet multipliers"})
     data["bifurcations"] = (dim, np.array([",".join(p.flags) for p in pts], dtype=str),
                             {"long_name": "bifurcations since the previous point"})
     data["status"] = (dim, np.array(["ok"] * len(pts), dtype=str), {})
     data["reason"] = (dim, np.array([""] * len(pts), dtype=str), {})
-    folds = [p.fold_speed * RPM for p in pts if math.isfinite(p.fold_speed)]
+    folds = [p.fold_speed for p in pts if math.isfinite(p.fold_speed)]
     stab = LTVStability(sm).describe() if not nltv else (
         "Floquet multipliers by Hill's method on the harmonic-balance Jacobian"
         if s.stability == "hill" else "not computed")
     case = sm.case
     attrs = {
-        "case_toml": run.case_text, "case_hash": run.definition["case_hash"],
+        "gearsim_result": HBSweepResult.kind,
+        "case_toml": case_text, "case_hash": definition["case_hash"],
         "case_name": case.name, "case_source": case.source or "",
         "gearsim_version": __version__,
-        "sweep_definition": json.dumps(run.definition, sort_keys=True),
-        "definition_hash": _hash(run.definition), "sweep_dims": json.dumps([dim]),
-        "point_function": "gearsim.analyses.hb_sweep.model", "n_points": len(pts), "n_failed": 0,
+        "sweep_definition": json.dumps(definition, sort_keys=True),
+        "definition_hash": definition_hash, "sweep_dims": json.dumps([dim]),
+        "point_function": "gearsim.analyses.hb_sweep", "n_points": len(pts), "n_failed": 0,
         "created_utc": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
         "method": ("NLTV: pseudo-arclength continuation of the harmonic balance" if nltv else
                    "LTV: harmonic balance, one structured solve per speed"),
-        "harmonics": H, "modes": sm.system.n, "n_elastic_modes": sm.n_elastic,
-        "rigid_modes_removed": sm.n_rigid, "unbalanced_load": sm.unbalanced_load,
+        "nonlinear": int(nltv), "harmonics": H, "modes": sm.system.n,
+        "n_elastic_modes": sm.n_elastic, "rigid_modes_removed": sm.n_rigid,
+        "unbalanced_load": sm.unbalanced_load,
         "undamped_modes": int(sm.info.get("undamped_modes", 0)),
         "natural_frequencies_hz": np.asarray(sm.natural_frequencies_hz, float),
-        "stability": stab, "damping": "case" if s.damping is None else float(s.damping),
-        "torque_nm": float(s.torque) if s.torque is not None else float(case.operating.torque or 0.0),
+        "stability": stab, "modal_damping_ratio": float(case.modal_damping_ratio or 0.0),
+        "torque_N_m": float(s.torque) if s.torque is not None else float(case.operating.torque
+                                                                          or 0.0),
         "base_period_revolutions": float(sm.base_period),
-        "mesh_harmonics": json.dumps(sm.mesh_harmonics), "folds_rpm": json.dumps(folds),
-        "complete": "yes" if run.complete else "no",
+        "mesh_harmonics": json.dumps(sm.mesh_harmonics),
+        "fold_speeds_rad_s": json.dumps(folds), "complete": "yes" if complete else "no",
     }
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
-def _hash(definition):
-    from gearsim.analyses.hb_sweep.run import definition_hash
-    return definition_hash(definition)
+class HBSweepResult(Result):
+    """Steady-state DTE against speed by harmonic balance, with Floquet stability.
+
+    Attributes
+    ----------
+    dataset : xarray.Dataset
+        See the module docstring (SI units).
+    points : list of SweepPoint
+        The points as computed (resumed runs: the stored ones too); empty when read back from a
+        file.
+    speed_model : SpeedModel or None
+        The reduced periodic model (None when read back).
+    reused : int
+        Points taken from a checkpoint.
+    path : str or None
+        The result file (``out``).
+    """
+
+    kind = "hb_sweep"
+
+    def __init__(self, dataset, points=None, speed_model=None, reused: int = 0, path=None):
+        self.dataset = dataset
+        self.points = list(points or [])
+        self.speed_model = speed_model
+        self.reused = int(reused)
+        self.path = path
+
+    # ------------------------------------------------------------------ protocol
+    @classmethod
+    def from_dataset(cls, ds) -> "HBSweepResult":
+        """The result of a dataset written by :meth:`save` (or by ``out=``)."""
+        return cls(ds)
+
+    def to_dataset(self):
+        """The result as an :class:`xarray.Dataset` (SI units in the ``units`` attributes)."""
+        return self.dataset
+
+    @property
+    def complete(self) -> bool:
+        """Whether every point of the sweep was computed."""
+        return self.dataset.attrs.get("complete") == "yes"
+
+    @property
+    def sweep_dim(self) -> str:
+        """``"speed"`` (LTV grid) or ``"point"`` (NLTV branch)."""
+        return json.loads(self.dataset.attrs["sweep_dims"])[0]
+
+    @property
+    def meshes(self) -> list:
+        return [str(m) for m in self.dataset["mesh"].values]
+
+    def summary(self, top: int = 5) -> dict:
+        """Headline figures in SI: per mesh the largest DTE RMS, peak-to-peak and the speeds of
+        the ``top`` largest RMS peaks (resonances); folds, bifurcations, unstable speed ranges
+        and the harmonic check."""
+        ds = self.dataset
+        speed = ds["speed"].values
+        fm = ds["mesh_frequency"].values
+        out = {"case": ds.attrs.get("case_name", ""), "method": ds.attrs.get("method", ""),
+               "complete": self.complete, "n_points": int(ds.sizes[self.sweep_dim]),
+               "speed_min_rad_s": float(np.min(speed)) if speed.size else math.nan,
+               "speed_max_rad_s": float(np.max(speed)) if speed.size else math.nan,
+               "harmonics": int(ds.attrs.get("harmonics", 0)),
+               "modes": int(ds.attrs.get("modes", 0)),
+               "modal_damping_ratio": float(ds.attrs.get("modal_damping_ratio", 0.0)),
+               "stability": ds.attrs.get("stability", ""), "meshes": {}}
+        for j, m in enumerate(self.meshes):
+            rms = ds["dte_rms"].values[:, j]
+            if not rms.size:
+                continue
+            g = int(np.nanargmax(rms))
+            pk = local_maxima(rms, top)
+            out["meshes"][m] = {
+                "max_rms_m": float(rms[g]), "max_rms_speed_rad_s": float(speed[g]),
+                "max_rms_mesh_frequency_hz": float(fm[g, j]),
+                "max_peak_to_peak_m": float(np.nanmax(ds["dte_peak_to_peak"].values[:, j])),
+                "peak_speeds_rad_s": [float(speed[i]) for i in pk],
+                "peak_mesh_frequencies_hz": [float(fm[i, j]) for i in pk],
+                "peak_rms_m": [float(rms[i]) for i in pk]}
+        fold = ds["fold_speed"].values
+        m0 = fm[:, 0] if fm.size else np.zeros(0)
+        out["folds"] = [{"speed_rad_s": float(f), "mesh_frequency_hz":
+                         float(f / speed[i] * m0[i]) if speed[i] else math.nan}
+                        for i, f in enumerate(fold) if math.isfinite(f)]
+        out["bifurcations"] = [{"kind": k, "speed_rad_s": float(speed[i])}
+                               for i, b in enumerate(ds["bifurcations"].values)
+                               for k in str(b).split(",") if k]
+        st = ds["stable"].values
+        out["unstable_ranges_rad_s"] = _runs(speed, st == 0.0)
+        out["all_stable"] = bool(np.all(st == 1.0)) if np.isfinite(st).all() else None
+        out["harmonics_converged"] = bool(np.all(ds["harmonics_converged"].values == 1.0))
+        out["worst_top_energy_fraction"] = _nanmax(ds["top_energy_fraction"].values)
+        out["worst_harmonic_change"] = _nanmax(ds["harmonic_change"].values)
+        out["unbalanced_load"] = float(ds.attrs.get("unbalanced_load", 0.0))
+        out["undamped_modes"] = int(ds.attrs.get("undamped_modes", 0))
+        return out
+
+    # ------------------------------------------------------------------ plot
+    def plot_dte(self, ax=None, orders: int = 3):
+        """DTE RMS of every mesh and the amplitudes of its first ``orders`` mesh orders [µm]
+        against input speed [rpm]: solid where the steady state is stable (or its stability was
+        not computed), dashed where it is unstable; bifurcations marked, the first mesh's
+        frequency on the top axis. Returns the axes."""
+        import matplotlib.pyplot as plt
+
+        ax = new_axes(ax)
+        ds = self.dataset
+        rpm = ds["speed"].values * RPM
+        st = ds["stable"].values
+        fold = ds["fold_speed"].values * RPM
+        colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+        seen = set()
+        for j, m in enumerate(self.meshes):
+            y = ds["dte_rms"].values[:, j] * UM
+            _segments(ax, rpm, y, st, colors[j % len(colors)], f"{m} RMS", 1.6)
+            for i, b in enumerate(ds["bifurcations"].values):
+                for k in str(b).split(","):
+                    if k in MARKERS:
+                        mk, mc = MARKERS[k]
+                        x = fold[i] if k == "fold" and np.isfinite(fold[i]) else rpm[i]
+                        ax.plot(x, y[i], mk, color=mc, ms=6, mfc="none", mew=1.5,
+                                label=None if k in seen else k)
+                        seen.add(k)
+            for K in range(min(orders, ds.sizes["order"])):
+                a = ds["order_amplitude"].values[:, j, K] * UM
+                _segments(ax, rpm, a, st, colors[(j + K + 1) % len(colors)],
+                          f"{m} order {K + 1}", 0.9)
+        ax.set_xlabel("input speed [rpm]")
+        ax.set_ylabel("DTE [µm]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+        if rpm.size and ds["mesh_frequency"].size and rpm[0] > 0:
+            ratio = float(ds["mesh_frequency"].values[0, 0] / rpm[0])
+            if ratio > 0:
+                top = ax.secondary_xaxis("top", functions=(lambda s: s * ratio,
+                                                           lambda f: f / ratio))
+                top.set_xlabel(f"mesh frequency of {self.meshes[0]} [Hz]")
+        ax.set_title(f"{ds.attrs.get('case_name', '')}: {ds.attrs.get('method', '')}\n"
+                     "solid: stable, dashed: unstable", fontsize=9)
+        return ax
 
 
-def _dim(ds) -> str:
-    return json.loads(ds.attrs["sweep_dims"])[0]
-
-
-# ----------------------------------------------------------------------------- CSV / JSON
-def csv_text(ds) -> str:
-    """One row per point: speed, per mesh its frequency and DTE numbers [um], stability and
-    the harmonic check."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    meshes = [str(m) for m in ds["mesh"].values]
-    orders = [int(k) for k in ds["harmonic"].values]
-    head = ["point", "speed_rpm"]
-    for m in meshes:
-        head += [f"mesh_frequency_hz:{m}", f"dte_mean_um:{m}", f"dte_rms_um:{m}",
-                 f"dte_ptp_um:{m}"] + [f"dte_order{k}_um:{m}" for k in orders]
-    head += ["stable", "max_multiplier", "top_energy_fraction", "harmonic_change",
-             "harmonics_converged", "bifurcations", "fold_speed_rpm"]
-    w.writerow(head)
-    n = ds.sizes[_dim(ds)]
-    for i in range(n):
-        row = [i, _f(ds["speed"].values[i])]
-        for j in range(len(meshes)):
-            row += [_f(ds["mesh_frequency"].values[i, j]), _f(ds["dte_mean"].values[i, j]),
-                    _f(ds["dte_rms"].values[i, j]), _f(ds["dte_ptp"].values[i, j])]
-            row += [_f(v) for v in ds["dte_amplitude"].values[i, j]]
-        row += [_f(ds[v].values[i]) for v in ("stable", "max_multiplier", "top_energy_fraction",
-                                               "harmonic_change", "harmonics_converged")]
-        row += [str(ds["bifurcations"].values[i]), _f(ds["fold_speed"].values[i])]
-        w.writerow(row)
-    return buf.getvalue()
-
-
-def write_csv(ds, path: str) -> str:
-    """Write :func:`csv_text` atomically; returns the path."""
-    from gearsim.jobs.store import atomic_write_bytes
-    text = csv_text(ds).encode("utf-8")
-    atomic_write_bytes(path, lambda fh: fh.write(text))
-    return path
-
-
-def _f(v) -> str:
-    v = float(v)
-    return "" if math.isnan(v) else f"{v:.10g}"
+def _segments(ax, x, y, stable, color, label, lw):
+    """Plot ``y(x)`` solid where stable (or unknown), dashed where unstable."""
+    unstable = stable == 0.0
+    first, i, n = True, 0, len(x)
+    while i < n:
+        j = i
+        while j + 1 < n and unstable[j + 1] == unstable[i]:
+            j += 1
+        k = min(j + 1, n - 1)            # join to the next segment
+        ax.plot(x[i:k + 1], y[i:k + 1], "--" if unstable[i] else "-", color=color, lw=lw,
+                label=label if first else None)
+        first = False
+        i = j + 1
 
 
 def local_maxima(y: np.ndarray, top: int = 5) -> np.ndarray:
@@ -195,49 +314,6 @@ def local_maxima(y: np.ndarray, top: int = 5) -> np.ndarray:
         idx.append(g)
     idx = sorted(idx, key=lambda i: -y[i])[:top]
     return np.array(sorted(idx), dtype=int)
-
-
-def summary(ds, top: int = 5) -> dict:
-    """JSON-able summary: per mesh the largest DTE RMS and the speeds of its peaks; folds,
-    bifurcations, unstable ranges and the harmonic check."""
-    dim = _dim(ds)
-    speed = ds["speed"].values
-    out = {"case": ds.attrs.get("case_name", ""), "method": ds.attrs.get("method", ""),
-           "complete": ds.attrs.get("complete") == "yes", "n_points": int(ds.sizes[dim]),
-           "speed_rpm": [float(np.min(speed)), float(np.max(speed))] if speed.size else [],
-           "harmonics": int(ds.attrs.get("harmonics", 0)), "modes": int(ds.attrs.get("modes", 0)),
-           "stability": ds.attrs.get("stability", ""), "meshes": {}}
-    for j, m in enumerate(ds["mesh"].values):
-        rms = ds["dte_rms"].values[:, j]
-        if not rms.size:
-            continue
-        g = int(np.nanargmax(rms))
-        pk = local_maxima(rms, top)
-        out["meshes"][str(m)] = {
-            "max_rms_um": float(rms[g]), "max_rms_speed_rpm": float(speed[g]),
-            "max_rms_mesh_frequency_hz": float(ds["mesh_frequency"].values[g, j]),
-            "max_ptp_um": float(np.nanmax(ds["dte_ptp"].values[:, j])),
-            "peak_speeds_rpm": [float(speed[i]) for i in pk],
-            "peak_mesh_frequencies_hz": [float(ds["mesh_frequency"].values[i, j]) for i in pk],
-            "peak_rms_um": [float(rms[i]) for i in pk]}
-    fold = ds["fold_speed"].values
-    m0 = ds["mesh_frequency"].values[:, 0] if ds["mesh_frequency"].size else np.zeros(0)
-    out["folds"] = [{"speed_rpm": float(f), "mesh_frequency_hz":
-                     float(f / speed[i] * m0[i]) if speed[i] else math.nan}
-                    for i, f in enumerate(fold) if math.isfinite(f)]
-    out["bifurcations"] = [{"kind": k, "speed_rpm": float(speed[i])}
-                           for i, b in enumerate(ds["bifurcations"].values) for k in str(b).split(",")
-                           if k]
-    st = ds["stable"].values
-    out["unstable_ranges_rpm"] = _runs(speed, st == 0.0)
-    out["all_stable"] = bool(np.all(st == 1.0)) if np.isfinite(st).all() else None
-    conv = ds["harmonics_converged"].values
-    out["harmonics_converged"] = bool(np.all(conv == 1.0))
-    out["worst_top_energy_fraction"] = _nanmax(ds["top_energy_fraction"].values)
-    out["worst_harmonic_change"] = _nanmax(ds["harmonic_change"].values)
-    out["unbalanced_load"] = float(ds.attrs.get("unbalanced_load", 0.0))
-    out["undamped_modes"] = int(ds.attrs.get("undamped_modes", 0))
-    return out
 
 
 def _nanmax(a):
@@ -259,65 +335,36 @@ def _runs(x, mask) -> list:
     return runs
 
 
-# ----------------------------------------------------------------------------- plot
-def plot_speed_sweep(ds, path: str, orders: int = 3) -> str:
-    """DTE RMS per mesh against speed (stable solid, unstable dashed, bifurcations marked; mesh
-    frequency on the top axis) and the DTE amplitudes of the first mesh orders. Returns ``path``."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    speed = ds["speed"].values
-    st = ds["stable"].values
-    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for j, m in enumerate(ds["mesh"].values):
-        c = colors[j % len(colors)]
-        y = ds["dte_rms"].values[:, j]
-        _segments(ax, speed, y, st, c, f"{m} RMS")
-        fold = ds["fold_speed"].values
-        for i, b in enumerate(ds["bifurcations"].values):
-            for k in str(b).split(","):
-                if k in MARKERS:
-                    mk, mc = MARKERS[k]
-                    x = fold[i] if k == "fold" and np.isfinite(fold[i]) else speed[i]
-                    ax.plot(x, y[i], mk, color=mc, ms=6, mfc="none", mew=1.5,
-                            label=k if k not in ax.get_legend_handles_labels()[1] else None)
-        for K in range(min(orders, ds.sizes["harmonic"])):
-            a = ds["dte_amplitude"].values[:, j, K]
-            _segments(ax2, speed, a, st, colors[(j + K + 1) % len(colors)], f"{m} order {K + 1}")
-    ax.set_ylabel("DTE RMS [um]")
-    ax2.set_ylabel("DTE amplitude [um]")
-    ax2.set_yscale("log")
-    ax2.set_xlabel("input speed [rpm]")
-    for a in (ax, ax2):
-        a.grid(alpha=0.3)
-        a.legend(fontsize=7, loc="best")
-    if speed.size and ds["mesh_frequency"].size and speed[0] > 0:
-        ratio = float(ds["mesh_frequency"].values[0, 0] / speed[0])
-        if ratio > 0:
-            top = ax.secondary_xaxis("top", functions=(lambda s: s * ratio, lambda f: f / ratio))
-            top.set_xlabel(f"mesh frequency of {ds['mesh'].values[0]} [Hz]")
-    fig.suptitle(f"{ds.attrs.get('case_name', '')}: {ds.attrs.get('method', '')}\n"
-                 "solid: stable, dashed: unstable", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+# ----------------------------------------------------------------------------- CSV (display)
+def csv_text(result: HBSweepResult) -> str:
+    """One row per point in display units (the header names them: rpm, Hz, µm): speed, per mesh
+    its frequency and DTE figures, stability and the harmonic check."""
+    ds = result.to_dataset()
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    meshes = result.meshes
+    orders = [int(k) for k in ds["order"].values]
+    head = ["point", "speed_rpm"]
+    for m in meshes:
+        head += [f"mesh_frequency_hz:{m}", f"dte_mean_um:{m}", f"dte_rms_um:{m}",
+                 f"dte_peak_to_peak_um:{m}"] + [f"dte_order{k}_um:{m}" for k in orders]
+    head += ["stable", "max_multiplier", "top_energy_fraction", "harmonic_change",
+             "harmonics_converged", "bifurcations", "fold_speed_rpm"]
+    w.writerow(head)
+    for i in range(ds.sizes[result.sweep_dim]):
+        row = [i, _f(ds["speed"].values[i] * RPM)]
+        for j in range(len(meshes)):
+            row += [_f(ds["mesh_frequency"].values[i, j])]
+            row += [_f(ds[v].values[i, j] * UM) for v in ("dte_mean", "dte_rms",
+                                                         "dte_peak_to_peak")]
+            row += [_f(v * UM) for v in ds["order_amplitude"].values[i, j]]
+        row += [_f(ds[v].values[i]) for v in ("stable", "max_multiplier", "top_energy_fraction",
+                                               "harmonic_change", "harmonics_converged")]
+        row += [str(ds["bifurcations"].values[i]), _f(ds["fold_speed"].values[i] * RPM)]
+        w.writerow(row)
+    return buf.getvalue()
 
 
-def _segments(ax, x, y, stable, color, label):
-    """Plot ``y(x)`` solid where stable (or unknown), dashed where unstable."""
-    unstable = stable == 0.0
-    first = True
-    i = 0
-    n = len(x)
-    while i < n:
-        j = i
-        while j + 1 < n and unstable[j + 1] == unstable[i]:
-            j += 1
-        k = min(j + 1, n - 1)            # join to the next segment
-        ax.plot(x[i:k + 1], y[i:k + 1], "--" if unstable[i] else "-", color=color, lw=1.2,
-                label=label if first else None)
-        first = False
-        i = j + 1
+def _f(v) -> str:
+    v = float(v)
+    return "" if math.isnan(v) else f"{v:.10g}"

@@ -1,391 +1,310 @@
-"""Running a speed sweep: points stored as they come, interrupt and resume, the result file.
+"""The speed sweep of a model: :func:`hb_sweep` (``model.hb_sweep``).
 
-:func:`run_speed_sweep` builds the model once (:func:`gearsim.analyses.hb_sweep.model.build_speed_model`),
-runs the LTV sweep or the NLTV continuation (:mod:`gearsim.analyses.hb_sweep.solve`) and
+It builds the reduced periodic model once
+(:func:`gearsim.analyses.hb_sweep.model.build_speed_model`), runs the LTV sweep or the NLTV
+continuation (:mod:`gearsim.analyses.hb_sweep.solve`), stores every point as it comes in the
+sweep engine's per-point store ``<out>.parts/`` (:mod:`gearsim.analyses.hb_sweep.store`,
+:class:`gearsim.jobs.store.PartStore`) when ``out`` is given, and returns an
+:class:`~gearsim.analyses.hb_sweep.output.HBSweepResult`. On Ctrl-C the points so far stay
+stored (:class:`gearsim.jobs.engine.SweepInterrupted`); ``resume=True`` continues without
+recomputing them and gives the same numbers bit for bit as an uninterrupted run (LTV points are
+independent; the NLTV branch continues from the stored
+:class:`~solvers.continuation.ContinuationState`). A finished sweep writes ``out`` (netCDF) and
+removes the parts folder.
 
-* after every point (LTV: at most every ``flush_s`` seconds) rewrites the checkpoint
-  ``<result>.state.npz`` atomically (temporary file, fsync, ``os.replace``;
-  :func:`gearsim.jobs.store.atomic_write_bytes`): the points so far, the sweep's definition and
-  its hash, a SHA-256 over everything, and for the NLTV branch the
-  :class:`~solvers.continuation.ContinuationState` arrays of the last point;
-* on Ctrl-C writes the checkpoint and the partial result (attribute ``complete = "no"``) and
-  raises :class:`SpeedSweepInterrupted` (a ``KeyboardInterrupt``) carrying the run; a solver
-  failure does the same and re-raises the :class:`~solvers.errors.SolverError`;
-* with ``resume=True`` reads the checkpoint, refuses it (naming what differs) if the case or
-  the settings changed, and continues: LTV points not yet computed; the NLTV branch from the
-  saved state, so the points are those the uninterrupted run yields;
-* at the end writes the result (netCDF4/HDF5, :func:`gearsim.results.io.save_result`) and removes
-  the checkpoint. Nothing is pickled; checkpoints are read with ``allow_pickle=False``.
+Dependencies run one way: ``model -> solve -> store, output -> run``.
 """
 
 from __future__ import annotations
 
-import hashlib
-import io
 import json
 import math
 import os
-import sys
-import time
-from dataclasses import dataclass
-from typing import Callable, Optional
+import shutil
 
 import numpy as np
 
+from gearsim.analyses.hb_sweep.model import SweepSettings, build_speed_model
+from gearsim.analyses.hb_sweep.output import HBSweepResult, build_dataset
+from gearsim.analyses.hb_sweep.solve import _flags, ltv_sweep, nltv_branch
+from gearsim.analyses.hb_sweep.store import point_record, stored_points
+from gearsim.case.units import as_si, as_si_range
 from gearsim.errors import CaseError
-from gearsim.analyses.hb_sweep.model import SpeedModel, SweepSettings, build_speed_model
-from gearsim.analyses.hb_sweep.solve import SweepPoint, ltv_sweep, nltv_branch
-from solvers.errors import SolverError
+from gearsim.jobs.engine import SweepInterrupted, definition_hash, parts_folder
+from gearsim.jobs.point import short_hash
+from gearsim.jobs.progress import progress_bar
+from gearsim.jobs.store import PartStore
+from gearsim.results.io import load_result
 
+FORMAT = "gearsim-hb-sweep-2"
 DIRECTIONS = ("up", "down", None)
+N_DEFAULT = 200          # points of a "START:STOP unit" range
 
 
-class SpeedSweepInterrupted(KeyboardInterrupt):
-    """Ctrl-C during a speed sweep: ``run`` holds the points so far (stored, resumable)."""
+def hb_sweep(model, speed, *, torque=None, harmonics=20, damping=None, nonlinear=False,
+             modes=None, direction=None, stability="hill", stability_modes=12,
+             stability_harmonics=6, harmonic_check=True, orders=5, samples=32, slices=None,
+             contact_damping="linear", progress=None, out=None, resume=False,
+             overwrite=False) -> HBSweepResult:
+    """Steady-state dynamic transmission error against input speed by harmonic balance.
 
-    def __init__(self, message: str, run: "SpeedSweepRun"):
-        super().__init__(message)
-        self.run = run
-
-
-@dataclass
-class SpeedSweepRun:
-    """What :func:`run_speed_sweep` did.
-
-    Attributes
-    ----------
-    model : SpeedModel
-    points : list of SweepPoint
-        In the order computed (resumed runs: the stored ones first).
-    speeds : (N,) array or None
-        The LTV speed grid [rad/s] (None for the NLTV branch).
-    definition : dict
-        Case hash, settings, range, points, direction.
-    complete : bool
-    path : str or None
-        The result file.
-    reused : int
-        Points read from the checkpoint.
-    case_text : str
-        The case TOML.
-    """
-
-    model: SpeedModel
-    points: list
-    speeds: Optional[np.ndarray]
-    definition: dict
-    complete: bool
-    path: Optional[str]
-    reused: int = 0
-    case_text: str = ""
-
-    @property
-    def dataset(self):
-        """The result as an :class:`xarray.Dataset` (:func:`gearsim.analyses.hb_sweep.output.build_dataset`)."""
-        from gearsim.analyses.hb_sweep.output import build_dataset
-        return build_dataset(self)
-
-
-def sweep_definition(case_text: str, settings: SweepSettings, speed_start: float,
-                     speed_end: float, points: int) -> dict:
-    """The definition checked on resume (JSON-able)."""
-    return {"method": "nltv" if settings.nonlinear else "ltv",
-            "case_hash": hashlib.sha256(case_text.encode("utf-8")).hexdigest(),
-            "settings": json.loads(settings.to_json()),
-            "speed_start_rad_s": float(speed_start), "speed_end_rad_s": float(speed_end),
-            "points": int(points)}
-
-
-def definition_hash(definition: dict) -> str:
-    """SHA-256 of the canonical JSON of a definition."""
-    return hashlib.sha256(json.dumps(definition, sort_keys=True).encode()).hexdigest()
-
-
-def checkpoint_path(out: str) -> str:
-    """``<out>.state.npz``."""
-    return os.fspath(out) + ".state.npz"
-
-
-def _ends(speed_from, speed_to, direction):
-    if direction not in DIRECTIONS:
-        raise CaseError(f"direction = {direction!r}: allowed up, down")
-    for name, v in (("--from", speed_from), ("--to", speed_to)):
-        if not (math.isfinite(v) and v > 0):
-            raise CaseError(f"{name} = {v!r} rad/s: give a positive speed, e.g. 1000rpm")
-    if speed_from == speed_to:
-        raise CaseError(f"--from = --to = {speed_from * 30 / math.pi:.6g} rpm: give a range")
-    lo, hi = sorted((float(speed_from), float(speed_to)))
-    if direction == "up":
-        return lo, hi
-    if direction == "down":
-        return hi, lo
-    return float(speed_from), float(speed_to)
-
-
-def run_speed_sweep(case, settings: SweepSettings, speed_from: float, speed_to: float,
-                    points: int = 200, direction: Optional[str] = None,
-                    out: Optional[str] = None, resume: bool = False, overwrite: bool = False,
-                    case_text: Optional[str] = None, progress: Optional[bool] = None,
-                    on_point: Optional[Callable[[SweepPoint], None]] = None,
-                    flush_s: float = 2.0) -> SpeedSweepRun:
-    """Run (or continue) a speed sweep of ``case``.
+    The periodic gear model of Vinayak & Singh (1998) (§3.3, Fig. 4; the time-varying mesh of
+    eqs. 12, 17, 23; mesh damping of eq. 35), built once and projected on its elastic modes
+    (eq. 45; the rigid drive-line rotation removed, the mean speed imposed). LTV: one harmonic
+    balance solve per speed, a harmonic-count check and the Floquet multipliers of the
+    homogeneous system at every point. NLTV (``nonlinear=True``: contact loss and back-side
+    contact): pseudo-arclength continuation in speed through the folds, Hill stability and the
+    bifurcations between points. See ``docs/speed_sweep.md``.
 
     Parameters
     ----------
-    case : Case
-    settings : SweepSettings
-    speed_from, speed_to : float
-        Input speeds [rad/s].
-    points : int
-        LTV: speeds of the uniform grid, ends included. NLTV: the largest speed step of the
-        continuation is ``|to - from| / (points - 1)``.
+    model : gearsim.Model
+    speed : str, array or (from, to)
+        Input speeds: ``"2000:40000:200 rpm"``, an array (pint or SI [rad/s]) or a pair
+        (:func:`gearsim.case.units.as_si_range`; ``"START:STOP rpm"`` has 200 points). LTV: the
+        speeds computed, in the order given. NLTV: the branch goes from the first to the last
+        speed, at most ``|last - first| / (n - 1)`` apart (``n`` values).
+    torque : str, quantity or float, optional
+        Input torque (default the case's ``[operating] torque``).
+    harmonics : int
+        Harmonics ``H`` of the base frequency.
+    damping : float, optional
+        Modal damping ratio on every elastic mode, replacing the case's ``[damping]
+        modal_ratio`` (``model.with_damping``); the mesh damping (eq. 35) is unchanged.
+    nonlinear : bool
+        NLTV: mesh contact cells with contact loss and backlash.
+    modes : int, optional
+        Elastic modes kept (default all; NLTV at most 12).
     direction : {"up", "down"}, optional
-        Traverse the range upward or downward whatever the order of ``from`` and ``to``
-        (default: from ``speed_from`` towards ``speed_to``).
-    out : str, optional
-        Result file (and checkpoint ``<out>.state.npz``); None keeps everything in memory.
-    resume, overwrite : bool
-        Continue a stored sweep / replace an existing result.
-    case_text : str, optional
-        The case TOML (stored in the result; its hash is checked on resume).
+        Traverse the speeds upward or downward whatever their order (default: as given).
+    stability : {"hill", "monodromy", "none"}
+        Floquet multipliers at every point (NLTV: hill or none).
+    stability_modes, stability_harmonics : int
+        LTV stability model: lowest elastic modes and Hill harmonics.
+    harmonic_check : bool
+        LTV: second solve at ``H + max(2, H // 2)`` harmonics at every point.
+    orders : int
+        Mesh orders whose DTE amplitudes are reported.
+    samples : int
+        Samples per cycle of the fastest mesh of the periodic model.
+    slices : int, optional
+        Slices per contact line (default each mesh's).
+    contact_damping : {"linear", "contact"}
+        NLTV: mesh damping always acting (linear, as Kahraman & Singh 1990) or only in contact.
     progress : bool, optional
-        tqdm bar on stderr (default: when stderr is a terminal).
-    on_point : callable, optional
-        Called with every new point after it is stored (a ``KeyboardInterrupt`` raised there
-        stops the sweep like Ctrl-C).
-    flush_s : float
-        LTV: checkpoint at most this often (the NLTV branch is stored at every point).
+        A progress bar on stderr (default: when stderr is a terminal).
+    out : str, optional
+        Result file (netCDF); points are stored as they come in ``<out>.parts/``. None keeps
+        everything in memory.
+    resume : bool
+        Continue the sweep stored at ``out`` (a finished result is read back, not recomputed).
+    overwrite : bool
+        Replace what is stored at ``out``.
+
+    Returns
+    -------
+    HBSweepResult
 
     Raises
     ------
-    CaseError
-        Bad settings or range; an existing result without ``resume``/``overwrite``; a checkpoint
-        of another sweep.
-    SpeedSweepInterrupted
-        On Ctrl-C (the points so far are stored).
-    SolverError
-        A point that fails (the points before it are stored).
+    gearsim.errors.CaseError
+        Bad arguments (naming them); something stored at ``out`` without ``resume`` or
+        ``overwrite``; ``resume`` of another sweep (naming what differs).
+    gearsim.jobs.engine.SweepInterrupted
+        On Ctrl-C (the points so far are stored; its ``result`` holds them).
+    solvers.errors.SolverError
+        A point that fails (the points before it are stored), saying the speed and why.
     """
-    settings.validate()
-    if not (isinstance(points, (int, np.integer)) and points >= 2):
-        raise CaseError(f"--points = {points!r}: need a whole number >= 2")
-    start, end = _ends(speed_from, speed_to, direction)
-    if case_text is None:
-        case_text = _case_text(case)
-    definition = sweep_definition(case_text, settings, start, end, points)
+    model = model.with_damping(damping)
+    settings = _settings(torque=torque, harmonics=harmonics, nonlinear=nonlinear, modes=modes,
+                         stability=stability, stability_modes=stability_modes,
+                         stability_harmonics=stability_harmonics, harmonic_check=harmonic_check,
+                         orders=orders, samples=samples, slices=slices,
+                         contact_damping=contact_damping)
+    speeds = _speeds(speed, direction)
+    if nonlinear and speeds[0] == speeds[-1]:
+        raise CaseError(f"speed = {speed!r}: the nonlinear sweep needs a range (its first and "
+                        f"last speeds differ)")
+    if resume and overwrite:
+        raise CaseError("resume and overwrite exclude each other: pick one")
+    case_text = model.text
+    definition = sweep_definition(case_text, settings, speeds)
     dhash = definition_hash(definition)
-    stored = _prepare_files(out, dhash, definition, resume, overwrite)
-    if isinstance(stored, FinishedRun):
-        return stored
-    sm = build_speed_model(case, settings)
-    pts = stored["points"] if stored else []
-    speeds = None if settings.nonlinear else np.linspace(start, end, points)
-    run = SpeedSweepRun(sm, list(pts), speeds, definition, False, out, len(pts), case_text)
-    if settings.nonlinear:
-        gen = nltv_branch(sm, start, end, points, resume=stored["state"] if stored else None)
+
+    store, stored = None, []
+    if out is not None:
+        out = os.fspath(out)
+        store = PartStore(parts_folder(out))
+        finished = _previous(out, store, definition, dhash, resume, overwrite)
+        if finished is not None:
+            return finished
+        n_max = _max_branch_points(len(speeds)) if nonlinear else len(speeds)
+        stored = stored_points(store, dhash, n_max, branch=nonlinear) if resume else []
+    elif resume:
+        raise CaseError("resume: give out, the result file the sweep was stored under")
+
+    sm = build_speed_model(model.case, settings)
+    points = list(stored)
+    if nonlinear:
+        gen = nltv_branch(sm, speeds[0], speeds[-1], len(speeds),
+                          resume=stored[-1].state if stored else None,
+                          max_points=_max_branch_points(len(speeds)))
         total = None
     else:
-        prev = pts[-1].multipliers if pts else None
-        gen = ltv_sweep(sm, speeds, skip=[p.index for p in pts], previous_multipliers=prev)
-        total = points
-    bar = _bar(progress, total, len(pts), "sweep")
-    last_flush = time.monotonic()
+        gen = ltv_sweep(sm, speeds, skip=[p.index for p in stored])
+        total = len(speeds)
+
+    def result(complete):
+        pts = _with_ltv_flags(points) if not nonlinear else sorted(points,
+                                                                   key=lambda p: p.index)
+        ds = build_dataset(sm, pts, definition, dhash, complete, case_text)
+        return HBSweepResult(ds, pts, sm, len(stored), out)
+
+    lock = None
+    if store is not None:
+        os.makedirs(store.folder, exist_ok=True)
+        lock = _lock(store)
+        store.create(definition)
+        store.remove_temporary()
+    bar = progress_bar(total, "hb sweep", "point", enabled=progress, initial=len(stored))
     try:
         for pt in gen:
-            run.points.append(pt)
-            now = time.monotonic()
-            if out and (settings.nonlinear or now - last_flush >= flush_s):
-                write_checkpoint(out, run, dhash)
-                last_flush = now
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix_str(f"{pt.speed * 30 / math.pi:.1f} rpm")
-            if on_point is not None:
-                on_point(pt)
+            points.append(pt)
+            if store is not None:
+                store.write(point_record(pt), dhash)
+            _after_point(pt)
+            bar.update(1)
+            bar.set_postfix_str(f"{pt.speed * 30 / math.pi:.1f} rpm", refresh=False)
     except KeyboardInterrupt:
-        _save_partial(run, dhash)
-        raise SpeedSweepInterrupted(
-            f"interrupted after {len(run.points)} points"
-            + (f" (stored in {checkpoint_path(out)}; continue with --resume)" if out else ""),
-            run) from None
-    except SolverError:
-        _save_partial(run, dhash)
-        raise
+        exc = SweepInterrupted(
+            f"interrupted after {len(points)} points"
+            + (f" (stored in {store.folder}; call again with resume=True to continue)"
+               if store is not None else ""))
+        exc.result = result(False)
+        raise exc from None
     finally:
-        if bar is not None:
-            bar.close()
-    run.complete = True
-    if out:
-        from gearsim.results.io import save_result
-        save_result(run.dataset, out)
-        ck = checkpoint_path(out)
-        if os.path.exists(ck):
-            os.remove(ck)
-    return run
+        bar.close()
+        if lock is not None:
+            lock.close()
+    res = result(True)
+    if out is not None:
+        res.save(out)
+        shutil.rmtree(store.folder, ignore_errors=True)
+    return res
 
 
-def _bar(progress, total, initial, desc):
-    if progress is None:
-        progress = sys.stderr.isatty()
-    if not progress:
+def _after_point(point) -> None:
+    """Called after every point is stored (a hook for tests: raising ``KeyboardInterrupt``
+    here stops the sweep like Ctrl-C)."""
+
+
+def _settings(*, torque, harmonic_check, **kw) -> SweepSettings:
+    """The validated :class:`SweepSettings` of the arguments (one line per bad argument)."""
+    t = None if torque is None else as_si(torque, "torque", "torque")
+    if not isinstance(harmonic_check, (bool, np.bool_)):
+        raise CaseError(f"harmonic_check = {harmonic_check!r}: True or False")
+    s = SweepSettings(torque=t, check_raise=None if harmonic_check else 0, **kw)
+    s.validate()
+    return s
+
+
+def _speeds(speed, direction) -> np.ndarray:
+    """The input speeds [rad/s] in the order of the sweep."""
+    if direction not in DIRECTIONS:
+        raise CaseError(f"direction = {direction!r}: allowed 'up', 'down' or None")
+    v = as_si_range(speed, "speed", "speed", n_default=N_DEFAULT, positive=True)
+    if direction == "up":
+        v = np.sort(v)
+    elif direction == "down":
+        v = np.sort(v)[::-1]
+    return np.ascontiguousarray(v, dtype=float)
+
+
+def _max_branch_points(n: int) -> int:
+    """The NLTV branch's safety limit (as :func:`~gearsim.analyses.hb_sweep.solve.nltv_branch`)."""
+    return max(1000, 20 * n)
+
+
+def sweep_definition(case_text: str, settings: SweepSettings, speeds) -> dict:
+    """What names a sweep (checked on resume; JSON-able): the case hash, the settings and the
+    speeds [rad/s] (NLTV: the ends and the number of values)."""
+    speeds = [float(s) for s in speeds]
+    nltv = settings.nonlinear
+    d = {"format": FORMAT, "method": "nltv" if nltv else "ltv",
+         "case_hash": short_hash(case_text), "settings": json.loads(settings.to_json()),
+         "speed_rad_s": [speeds[0], speeds[-1]] if nltv else speeds, "points": len(speeds)}
+    return json.loads(json.dumps(d, sort_keys=True))
+
+
+def _with_ltv_flags(points) -> list:
+    """LTV points in grid order with the bifurcation flags between consecutive points (computed
+    from the stored multipliers, so that a resumed sweep flags as an uninterrupted one)."""
+    pts = sorted(points, key=lambda p: p.index)
+    prev = None
+    for p in pts:
+        p.flags = _flags(prev, p.multipliers)
+        prev = p.multipliers
+    return pts
+
+
+def _previous(out, store, definition, dhash, resume, overwrite):
+    """Check what is stored at ``out``: a finished result to return on ``resume``, None to go
+    on (the parts folder is then this sweep's or absent)."""
+    if overwrite:
+        if store.exists():
+            if store.read_definition() is None and store.stored_indices():
+                raise CaseError(f"overwrite: {store.folder} does not look like a gearsim sweep "
+                                f"checkpoint (no sweep.json); remove it yourself")
+            shutil.rmtree(store.folder)
+        if os.path.exists(out):
+            os.remove(out)
         return None
-    from tqdm import tqdm
-    return tqdm(total=total, initial=initial, desc=desc, unit="pt", file=sys.stderr,
-                dynamic_ncols=True)
-
-
-def _case_text(case) -> str:
-    if case.source and os.path.isfile(case.source):
-        with open(case.source, "rb") as fh:
-            return fh.read().decode("utf-8")
-    return json.dumps(case.raw, sort_keys=True, default=str)
-
-
-def _save_partial(run: SpeedSweepRun, dhash: str) -> None:
-    """Checkpoint and partial result of a stopped sweep (nothing when no point was done)."""
-    if not run.path or not run.points:
-        return
-    from gearsim.results.io import save_result
-    write_checkpoint(run.path, run, dhash)
-    save_result(run.dataset, run.path)
-
-
-def _prepare_files(out, dhash, definition, resume, overwrite):
-    """Check the result and checkpoint paths; return the stored points to resume from (or None),
-    or a :class:`FinishedRun` for a finished result on ``resume``."""
-    if out is None:
-        if resume:
-            raise CaseError("--resume needs --out RESULT.nc (where the sweep was stored)")
+    if store.exists() and store.stored_indices():
+        if not resume:
+            raise CaseError(f"{store.folder} holds an unfinished sweep: continue it with "
+                            f"resume=True, or start again with overwrite=True")
+        old = store.read_definition()
+        if old is None or definition_hash(old) != dhash:
+            raise CaseError(f"resume: {store.folder} holds another sweep "
+                            f"({_differs(old or {}, definition)}); start again with "
+                            f"overwrite=True, or give another out")
         return None
-    ck = checkpoint_path(out)
-    if overwrite and not resume:
-        if os.path.exists(ck):
-            os.remove(ck)
-        return None
-    if resume and os.path.exists(ck):
-        return read_checkpoint(ck, dhash, definition)
     if os.path.exists(out):
         if not resume:
-            raise CaseError(f"--out {out} exists: continue or keep it with --resume, replace it "
-                            f"with --overwrite")
-        from gearsim.results.io import load_result
+            raise CaseError(f"{out} exists: keep it with resume=True, replace it with "
+                            f"overwrite=True")
         ds = load_result(out)
         if ds.attrs.get("definition_hash") != dhash:
-            raise CaseError(f"--resume: {out} holds another sweep ({_differs(ds.attrs, definition)})")
-        if ds.attrs.get("complete") == "yes":
-            return FinishedRun(out, ds)
-        raise CaseError(f"--resume: {out} is an interrupted sweep but its checkpoint {ck} is "
-                        f"missing; run it again with --overwrite")
-    if os.path.exists(ck) and not resume:
-        raise CaseError(f"a checkpoint {ck} of an interrupted sweep exists: continue it with "
-                        f"--resume or start again with --overwrite")
+            try:
+                old = json.loads(ds.attrs.get("sweep_definition", "{}"))
+            except ValueError:
+                old = {}
+            raise CaseError(f"resume: {out} holds another sweep ({_differs(old, definition)})")
+        if ds.attrs.get("complete") != "yes":
+            raise CaseError(f"resume: {out} is an interrupted sweep without its checkpoint "
+                            f"{store.folder}; start again with overwrite=True")
+        return HBSweepResult(ds, path=out)
     return None
 
 
-class FinishedRun:
-    """A finished result read back on ``resume`` (nothing recomputed): ``path``, ``dataset``,
-    ``complete`` (True), ``points`` (empty), ``reused`` (0)."""
-
-    def __init__(self, path, ds):
-        self.path, self._ds, self.complete, self.points, self.reused = path, ds, True, [], 0
-
-    @property
-    def dataset(self):
-        """The stored result."""
-        return self._ds
-
-
-def _differs(attrs, definition) -> str:
-    try:
-        old = json.loads(attrs.get("sweep_definition", "{}"))
-    except ValueError:
-        return "unreadable definition"
+def _differs(old: dict, new: dict) -> str:
+    """What differs between two definitions (one line)."""
     diff = []
-    for k in sorted(set(old) | set(definition)):
+    for k in sorted(set(old) | set(new)):
         if k == "settings":
-            a, b = old.get(k, {}), definition.get(k, {})
-            diff += [f"{kk}: stored {a.get(kk)!r}, now {b.get(kk)!r}" for kk in sorted(set(a) | set(b))
-                     if a.get(kk) != b.get(kk)]
-        elif old.get(k) != definition.get(k):
-            diff.append("the case file changed" if k == "case_hash" else
-                        f"{k}: stored {old.get(k)!r}, now {definition.get(k)!r}")
+            a, b = old.get(k, {}), new.get(k, {})
+            diff += [f"{kk}: stored {a.get(kk)!r}, now {b.get(kk)!r}"
+                     for kk in sorted(set(a) | set(b)) if a.get(kk) != b.get(kk)]
+        elif old.get(k) != new.get(k):
+            diff.append("the case changed" if k == "case_hash" else
+                        "the speeds differ" if k == "speed_rad_s" else
+                        f"{k}: stored {old.get(k)!r}, now {new.get(k)!r}")
     return "; ".join(diff) or "definition hash differs"
 
 
-# ----------------------------------------------------------------------------- checkpoint
-_FIELDS = ("index", "speed", "stable", "harmonic_change", "converged", "residual", "fold_speed")
-
-
-def _point_arrays(points) -> dict:
-    P = len(points)
-    d = {f: np.array([float(getattr(p, f)) for p in points]) for f in _FIELDS}
-    for key in ("mean", "rms", "ptp", "orders", "coefficients"):
-        d["m_" + key] = np.array([p.metrics[key] for p in points])
-    d["m_top_fraction"] = np.array([p.metrics["top_fraction"] for p in points])
-    nm = max((p.multipliers.size for p in points), default=0)
-    mult = np.full((P, nm), np.nan + 0j)
-    for i, p in enumerate(points):
-        mult[i, :p.multipliers.size] = p.multipliers
-    d["multipliers"] = mult
-    d["flags"] = np.array([json.dumps(list(p.flags)) for p in points], dtype=str)
-    return d
-
-
-def _points_from_arrays(d) -> list:
-    out = []
-    for i in range(d["index"].size):
-        met = {key: np.array(d["m_" + key][i]) for key in ("mean", "rms", "ptp", "orders",
-                                                            "coefficients")}
-        met["top_fraction"] = float(d["m_top_fraction"][i])
-        mult = np.array(d["multipliers"][i])
-        mult = mult[np.isfinite(mult)]
-        out.append(SweepPoint(int(d["index"][i]), float(d["speed"][i]), met, mult,
-                              float(d["stable"][i]), float(d["harmonic_change"][i]),
-                              bool(d["converged"][i]), float(d["residual"][i]),
-                              json.loads(str(d["flags"][i])), float(d["fold_speed"][i])))
-    return out
-
-
-def write_checkpoint(out: str, run: SpeedSweepRun, dhash: str) -> str:
-    """Atomically write ``<out>.state.npz`` with the points so far (and the last NLTV state)."""
-    from gearsim.jobs.store import atomic_write_bytes, checksum
-    arrays = _point_arrays(run.points)
-    arrays["definition"] = np.array(json.dumps(run.definition, sort_keys=True))
-    arrays["definition_hash"] = np.array(dhash)
-    if run.points and run.points[-1].state is not None:
-        for k, v in run.points[-1].state.items():
-            arrays["state_" + k] = np.asarray(v)
-    arrays["checksum"] = np.array(checksum(arrays))
-    buf = io.BytesIO()
-    np.savez(buf, **arrays)
-    path = checkpoint_path(out)
-    atomic_write_bytes(path, lambda fh: fh.write(buf.getvalue()))
-    return path
-
-
-def read_checkpoint(path: str, dhash: str, definition: dict) -> dict:
-    """Points (and NLTV state) of a checkpoint of this sweep.
-
-    Raises
-    ------
-    CaseError
-        If it belongs to another sweep, or is damaged.
-    """
-    from gearsim.jobs.store import checksum
+def _lock(store: PartStore):
     try:
-        with np.load(path, allow_pickle=False) as z:
-            d = {k: z[k] for k in z.files}
-    except Exception as exc:
-        raise CaseError(f"checkpoint {path} cannot be read ({type(exc).__name__}); start again "
-                        f"with --overwrite") from None
-    ok = "checksum" in d and str(d["checksum"]) == checksum({k: v for k, v in d.items()
-                                                            if k != "checksum"})
-    if not ok:
-        raise CaseError(f"checkpoint {path} is damaged (checksum); start again with --overwrite")
-    if str(d["definition_hash"]) != dhash:
-        raise CaseError(f"--resume: {path} is another sweep "
-                        f"({_differs({'sweep_definition': str(d['definition'])}, definition)})")
-    state = {k[6:]: d[k] for k in d if k.startswith("state_")} or None
-    if definition["method"] == "nltv" and d["index"].size and state is None:
-        raise CaseError(f"checkpoint {path} has no continuation state; start again with --overwrite")
-    return {"points": _points_from_arrays(d), "state": state}
+        return store.lock()
+    except BlockingIOError:
+        raise CaseError(f"{store.folder} is in use by another running sweep; wait for it or "
+                        f"stop it first") from None
