@@ -1,5 +1,5 @@
-"""Speed sweeps by harmonic balance (gearsim.analyses.hb_sweep.model*, gearsim sweep) against independent
-references.
+"""Speed sweeps by harmonic balance (model.hb_sweep, gearsim.analyses.hb_sweep, gearsim sweep)
+against independent references.
 
 * LTV (the paper's assembly III with its time-varying line mesh, §3.3): harmonic balance against
   CVODE time integration to steady state; the DTE resonance peaks against the LTI natural
@@ -9,7 +9,8 @@ references.
   light load, reduced to its three lowest elastic modes (the mesh mode first): the continuation's
   folds against the jumps of up/down time-integration sweeps (solvers.ode, newmark), the branch
   between the folds unstable.
-* The command line (JSON, CSV, the result file, one-line errors) and interrupt + resume.
+* The command line (JSON, CSV, the result file, one-line errors; the same numbers as the API) and
+  interrupt + resume (bit-identical to an uninterrupted sweep; one damaged part costs one point).
 """
 
 import json
@@ -20,18 +21,25 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from gearsim.case.loader import load_case, loads_case
-from gearsim.cli import main
-from gearsim.errors import CaseError
+import gearsim
+from gearsim.analyses.hb_sweep import HBSweepResult
+from gearsim.analyses.hb_sweep import run as hb_run
 from gearsim.analyses.hb_sweep.model import SweepSettings, build_speed_model, restrict
 from gearsim.analyses.hb_sweep.output import local_maxima
-from gearsim.analyses.hb_sweep.run import SpeedSweepInterrupted, checkpoint_path, run_speed_sweep
 from gearsim.analyses.hb_sweep.solve import LTVStability, ltv_sweep, nltv_branch
+from gearsim.cli import main
+from gearsim.errors import CaseError
+from gearsim.jobs.engine import SweepInterrupted
 
 from conftest import case_path, need_cvode
 
 RPM = math.pi / 30          # rpm -> rad/s
 III = case_path("paper", "assembly_III_ltv.toml")
+
+
+def case_iii(damping=None):
+    """Assembly III's case with the modal damping ratio ``damping`` (replacing the case's)."""
+    return gearsim.load(III).with_damping(damping).case
 
 
 def stiff_pair_text():
@@ -57,7 +65,7 @@ PAIR_STEP = (PAIR_TO - PAIR_FROM) / (PAIR_POINTS - 1)       # 48 rpm = 20 Hz of 
 
 @pytest.fixture(scope="module")
 def pair_model():
-    return build_speed_model(loads_case(stiff_pair_text()), PAIR_SETTINGS)
+    return build_speed_model(gearsim.load(stiff_pair_text()).case, PAIR_SETTINGS)
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +86,7 @@ def test_hb_equals_cvode_steady_state_on_assembly_III():
     need_cvode()
     from solvers.steady_state import steady_state
 
-    sm = build_speed_model(load_case(III), SweepSettings(damping=0.05, modes=20, stability="none",
+    sm = build_speed_model(case_iii(0.05), SweepSettings(modes=20, stability="none",
                                                          check_raise=0))
     speeds = np.array([1500.0, 3000.0]) * RPM
     hb = {p.index: p.metrics["coefficients"][0] for p in ltv_sweep(sm, speeds)}
@@ -108,9 +116,8 @@ def test_ltv_resonance_peaks_sit_at_lti_natural_frequencies():
     from gearsim.assembly.lti import build_lti_model
     from gearsim.assembly.periodic import build_periodic_system
 
-    case = load_case(III)
-    sm = build_speed_model(case, SweepSettings(damping=0.02, modes=20, stability="none",
-                                               check_raise=0))
+    case = case_iii(0.02)
+    sm = build_speed_model(case, SweepSettings(modes=20, stability="none", check_raise=0))
     rpm = np.linspace(600.0, 3600.0, 301)
     pts = list(ltv_sweep(sm, rpm * RPM))
     fm = np.array([sm.mesh_frequency_hz(p.speed)[0] for p in pts])
@@ -149,8 +156,7 @@ def test_hill_multipliers_equal_monodromy_on_assembly_III():
     and both agree on stability."""
     from solvers.floquet import floquet_ltv
 
-    sm = build_speed_model(load_case(III), SweepSettings(damping=0.02, modes=12,
-                                                         stability_harmonics=16))
+    sm = build_speed_model(case_iii(0.02), SweepSettings(modes=12, stability_harmonics=16))
     stab = LTVStability(sm)
     assert stab.m == 12 and stab.H == 16
     verdict = []
@@ -176,7 +182,7 @@ def test_ltv_bifurcation_flags_and_stability_in_the_sweep():
     (measured <= 1.0e-6 in every multiplier against the monodromy)."""
     from solvers.floquet import floquet_ltv
 
-    sm = build_speed_model(load_case(III), SweepSettings(damping=0.02, modes=12, check_raise=0))
+    sm = build_speed_model(case_iii(0.02), SweepSettings(modes=12, check_raise=0))
     rpm = np.linspace(2575.0, 2625.0, 11)
     pts = list(ltv_sweep(sm, rpm * RPM))
     stable = np.array([p.stable for p in pts])
@@ -269,50 +275,89 @@ def test_nltv_folds_match_jumps_of_time_integration_sweeps(pair_model, pair_bran
 
 
 # ----------------------------------------------------------------------------- CLI
+CLI_SETTINGS = dict(damping=0.02, modes=8, harmonics=12, stability_modes=4, stability_harmonics=3)
+
+
 def _cli_args(out, *extra):
     return ["sweep", III, "--from", "1500rpm", "--to", "3000rpm", "--points", "5", "--damping",
             "0.02", "--modes", "8", "--harmonics", "12", "--stability-modes", "4",
             "--stability-harmonics", "3", "--out", str(out), *extra]
 
 
-def test_cli_json_csv_and_result_file(tmp_path, capsys):
-    """``gearsim sweep`` writes the netCDF result (dims speed/mesh/harmonic, rpm units), the CSV
-    (one row per speed) and prints the JSON summary; the numbers are those of the library sweep
-    with the same settings (to round-off: the same code path), and the JSON's maximum RMS is the
-    maximum of the stored RMS."""
-    from gearsim.results.io import load_result
+def _same(a, b):
+    """Two sweep datasets hold the same numbers bit for bit (every variable and coordinate)."""
+    assert set(a.variables) == set(b.variables)
+    for name in a.variables:
+        x, y = a[name].values, b[name].values
+        if x.dtype.kind in "fc":
+            np.testing.assert_array_equal(x, y, err_msg=name)
+        else:
+            assert np.array_equal(x, y), name
 
+
+@pytest.fixture(scope="module")
+def api_iii():
+    """The API call the CLI test wraps."""
+    return gearsim.load(III).hb_sweep("1500:3000:5 rpm", **CLI_SETTINGS)
+
+
+def test_cli_json_csv_and_result_file(tmp_path, capsys, api_iii):
+    """``gearsim sweep`` writes the netCDF result (dims speed/mesh/order, SI units), the CSV (one
+    row per speed, display units named in the header) and prints the JSON summary (SI); its
+    numbers are those of ``model.hb_sweep`` bit for bit (the same call), and those of the
+    low-level ``ltv_sweep`` to round-off."""
     out, csvf = tmp_path / "iii.nc", tmp_path / "iii.csv"
     assert main(_cli_args(out, "--csv", str(csvf), "--json", "--plot")) == 0
     info = json.loads(capsys.readouterr().out)
-    ds = load_result(str(out))
-    assert ds.attrs["complete"] == "yes" and ds["speed"].attrs["units"] == "rpm"
-    assert ds["dte_amplitude"].dims == ("speed", "mesh", "harmonic")
-    assert np.allclose(ds["speed"].values, np.linspace(1500, 3000, 5))
+    res = gearsim.open_result(str(out))
+    assert isinstance(res, HBSweepResult)
+    ds = res.to_dataset()
+    assert ds.attrs["complete"] == "yes" and ds["speed"].attrs["units"] == "rad/s"
+    assert ds["dte_peak_to_peak"].attrs["units"] == "m"
+    assert ds["order_amplitude"].dims == ("speed", "mesh", "order")
+    assert np.allclose(ds["speed"].values, np.linspace(1500, 3000, 5) * RPM, rtol=1e-15)
     assert np.iscomplexobj(ds["dte_coefficients"].values)
+    _same(ds, api_iii.to_dataset())
+    api = json.loads(json.dumps(api_iii.summary()))
+    assert {k: v for k, v in info.items() if k not in ("result", "csv", "plot")} == api
     assert info["n_points"] == 5 and info["complete"] and "mesh1" in info["meshes"]
-    assert info["meshes"]["mesh1"]["max_rms_um"] == pytest.approx(ds["dte_rms"].values.max())
+    assert info["meshes"]["mesh1"]["max_rms_m"] == ds["dte_rms"].values.max()
     assert (tmp_path / "iii.png").stat().st_size > 0 and info["plot"].endswith("iii.png")
     rows = csvf.read_text().strip().splitlines()
     assert len(rows) == 6 and rows[0].startswith("point,speed_rpm,mesh_frequency_hz:mesh1")
-    s = SweepSettings(harmonics=12, modes=8, damping=0.02, stability_modes=4,
-                      stability_harmonics=3)
-    lib = list(ltv_sweep(build_speed_model(load_case(III), s),
-                         np.linspace(1500, 3000, 5) * RPM))
-    assert np.allclose([p.metrics["rms"][0] * 1e6 for p in lib], ds["dte_rms"].values[:, 0],
+    assert float(rows[1].split(",")[1]) == 1500.0
+    s = SweepSettings(harmonics=12, modes=8, stability_modes=4, stability_harmonics=3)
+    lib = list(ltv_sweep(build_speed_model(case_iii(0.02), s), np.linspace(1500, 3000, 5) * RPM))
+    assert np.allclose([p.metrics["rms"][0] for p in lib], ds["dte_rms"].values[:, 0],
                        rtol=1e-10, atol=0)
     assert np.allclose([p.max_multiplier for p in lib], ds["max_multiplier"].values, rtol=1e-10)
-    assert float(rows[1].split(",")[1]) == 1500.0
-    # --resume on the finished result returns it unchanged
+    # resume on the finished result returns it unchanged
     assert main(_cli_args(out, "--resume")) == 0
     assert "5 points" in capsys.readouterr().out
+
+
+def test_result_dataset_summary_and_plot(api_iii, tmp_path):
+    """The result: SI dataset, summary in SI, save/open_result round trip, plot on given axes."""
+    import matplotlib.pyplot as plt
+
+    ds = api_iii.to_dataset()
+    s = api_iii.summary()
+    assert s["speed_min_rad_s"] == pytest.approx(1500 * RPM) and s["modal_damping_ratio"] == 0.02
+    assert s["meshes"]["mesh1"]["max_peak_to_peak_m"] == ds["dte_peak_to_peak"].values.max()
+    back = gearsim.open_result(api_iii.save(tmp_path / "r.nc"))
+    _same(back.to_dataset(), ds)
+    assert back.summary() == s
+    fig, ax = plt.subplots()
+    assert api_iii.plot_dte(ax=ax, orders=2) is ax
+    assert len(ax.lines) >= 3
+    plt.close(fig)
 
 
 @pytest.mark.parametrize("extra, message", [
     (["--harmonics", "0"], "--harmonics = 0: must be a whole number >= 1"),
     (["--modes", "500"], "modes = 500: the model has 91 elastic modes"),
     (["--stability", "monodromy", "--nonlinear"], "--stability = 'monodromy': the nonlinear"),
-    (["--torque", "12kg"], "--torque = 12kg has the wrong unit"),
+    (["--torque", "12kg"], "--torque = '12kg' has the wrong unit"),
     (["--damping", "1.5"], "--damping = 1.5: a modal damping ratio in [0, 1)"),
 ])
 def test_cli_bad_input_is_one_line(tmp_path, capsys, extra, message):
@@ -326,10 +371,11 @@ def test_cli_bad_input_is_one_line(tmp_path, capsys, extra, message):
 
 def test_cli_refusals_are_one_line(tmp_path, capsys):
     """A bad speed, a model without damping, and an existing result without --resume or
-    --overwrite are refused with one line each."""
+    --overwrite are refused with one line each; the library's own messages name the arguments,
+    never the options."""
     out = tmp_path / "x.nc"
     assert main(["sweep", III, "--from", "fast", "--to", "3000rpm", "--out", str(out)]) == 2
-    assert "--from = fast" in capsys.readouterr().err
+    assert "--from = 'fast'" in capsys.readouterr().err
     assert main(["sweep", III, "--from", "1000rpm", "--to", "3000rpm", "--points", "3",
                  "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -338,79 +384,96 @@ def test_cli_refusals_are_one_line(tmp_path, capsys):
     assert main(_cli_args(out)) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "exists" in err[0] and "--overwrite" in err[0]
+    model = gearsim.load(III)
+    for kw in ({"speed": "1000:3000:3 rpm"}, {"speed": "1000:3000:3 rpm", "out": str(out)},
+               {"speed": "fast", "damping": 0.02}, {"speed": "1000:3000:3 rpm", "harmonics": 0}):
+        with pytest.raises(CaseError) as info:
+            model.hb_sweep(**kw)
+        assert "--" not in str(info.value), str(info.value)
 
 
 # ----------------------------------------------------------------------------- resume
-def test_nltv_interrupt_and_resume_give_the_same_branch(tmp_path, pair_branch):
-    """A Ctrl-C after 12 branch points (a KeyboardInterrupt raised from the per-point callback)
-    leaves the checkpoint and a partial result (complete = "no"); ``resume=True`` continues from
-    the saved ContinuationState and the whole branch equals the uninterrupted one point by point
-    (speeds, DTE, stability and folds to 1e-12 relative: the same arithmetic from the same
-    state)."""
-    from gearsim.results.io import load_result
-
-    out = str(tmp_path / "pair.nc")
-    text = stiff_pair_text()
-    case = loads_case(text)
+def _stop_after(monkeypatch, n):
+    """Ctrl-C after the ``n``-th stored point."""
     count = {"n": 0}
 
     def stop(pt):
         count["n"] += 1
-        if count["n"] == 12:
+        if count["n"] == n:
             raise KeyboardInterrupt
 
-    with pytest.raises(SpeedSweepInterrupted) as info:
-        run_speed_sweep(case, PAIR_SETTINGS, PAIR_FROM * RPM, PAIR_TO * RPM, PAIR_POINTS,
-                        out=out, case_text=text, on_point=stop)
-    assert len(info.value.run.points) == 12
-    part = load_result(out)
-    assert part.attrs["complete"] == "no" and part.sizes["point"] == 12
-    with pytest.raises(CaseError, match="--resume"):
-        run_speed_sweep(case, PAIR_SETTINGS, PAIR_FROM * RPM, PAIR_TO * RPM, PAIR_POINTS,
-                        out=out, case_text=text)
-    run = run_speed_sweep(case, PAIR_SETTINGS, PAIR_FROM * RPM, PAIR_TO * RPM, PAIR_POINTS,
-                          out=out, case_text=text, resume=True)
-    assert run.complete and run.reused == 12 and not (tmp_path / "pair.nc.state.npz").exists()
-    assert len(run.points) == len(pair_branch)
-    for a, b in zip(run.points, pair_branch):
+    monkeypatch.setattr(hb_run, "_after_point", stop)
+
+
+PAIR_KW = dict(nonlinear=True, modes=3, harmonics=15, torque="60 N*m", slices=1)
+
+
+def test_nltv_interrupt_and_resume_give_the_same_branch(tmp_path, monkeypatch, pair_branch):
+    """A Ctrl-C after 12 branch points leaves 12 parts in ``<out>.parts`` (each with its
+    continuation state); without ``resume`` the stored sweep is not overwritten; ``resume=True``
+    continues from the ContinuationState of the last part and the whole branch equals the
+    uninterrupted one (the low-level ``nltv_branch`` over the same range) bit for bit: speeds,
+    DTE harmonics, multipliers, stability and folds."""
+    out = str(tmp_path / "pair.nc")
+    model = gearsim.load(stiff_pair_text())
+    speed = np.linspace(PAIR_FROM, PAIR_TO, PAIR_POINTS) * RPM
+    _stop_after(monkeypatch, 12)
+    with pytest.raises(SweepInterrupted) as info:
+        model.hb_sweep(speed, out=out, **PAIR_KW)
+    assert len(info.value.result.points) == 12 and not info.value.result.complete
+    parts = tmp_path / "pair.nc.parts"
+    assert len(list(parts.glob("point-*.npz"))) == 12 and not (tmp_path / "pair.nc").exists()
+    monkeypatch.setattr(hb_run, "_after_point", lambda pt: None)
+    with pytest.raises(CaseError, match="resume=True"):
+        model.hb_sweep(speed, out=out, **PAIR_KW)
+    res = model.hb_sweep(speed, out=out, resume=True, **PAIR_KW)
+    assert res.complete and res.reused == 12 and not parts.exists()
+    assert len(res.points) == len(pair_branch)
+    for a, b in zip(res.points, pair_branch):
         assert a.index == b.index and a.flags == b.flags and a.stable == b.stable
-        assert a.speed == pytest.approx(b.speed, rel=1e-12)
-        assert np.allclose(a.metrics["coefficients"], b.metrics["coefficients"], rtol=1e-12,
-                           atol=1e-12 * np.abs(b.metrics["coefficients"]).max())
-        if math.isfinite(b.fold_speed):
-            assert a.fold_speed == pytest.approx(b.fold_speed, rel=1e-12)
-    ds = load_result(out)
-    assert ds.attrs["complete"] == "yes" and len(json.loads(ds.attrs["folds_rpm"])) == 2
+        assert a.speed == b.speed and (a.fold_speed == b.fold_speed
+                                       or (math.isnan(a.fold_speed) and math.isnan(b.fold_speed)))
+        np.testing.assert_array_equal(a.metrics["coefficients"], b.metrics["coefficients"])
+        np.testing.assert_array_equal(a.multipliers, b.multipliers)
+    ds = gearsim.open_result(out).to_dataset()
+    assert ds.attrs["complete"] == "yes" and len(json.loads(ds.attrs["fold_speeds_rad_s"])) == 2
+    assert ds["speed"].dims == ("point",)
 
 
-def test_ltv_interrupt_and_resume_and_changed_settings(tmp_path):
-    """LTV: interrupted after 3 of 6 speeds, resumed: the 6 points equal an uninterrupted run
-    (1e-12); resuming with other settings is refused, naming the setting that differs."""
+def test_ltv_interrupt_damaged_part_and_resume(tmp_path, monkeypatch):
+    """LTV: interrupted after 3 of 6 speeds, one stored part damaged, resumed: the damaged point
+    is recomputed (only it) and the result equals an uninterrupted in-memory run bit for bit;
+    resuming with other settings is refused, naming the setting that differs."""
     out = str(tmp_path / "iii.nc")
-    case = load_case(III)
-    s = SweepSettings(harmonics=10, modes=6, damping=0.02, stability_modes=4,
-                      stability_harmonics=3)
-    args = (case, s, 1500 * RPM, 3000 * RPM, 6)
-    full = run_speed_sweep(*args)
-    n = {"k": 0}
-
-    def stop(pt):
-        n["k"] += 1
-        if n["k"] == 3:
-            raise KeyboardInterrupt
-
-    with pytest.raises(SpeedSweepInterrupted):
-        run_speed_sweep(*args, out=out, on_point=stop, flush_s=0.0)
-    assert (tmp_path / "iii.nc.state.npz").exists() and checkpoint_path(out).endswith(".state.npz")
-    other = SweepSettings(harmonics=11, modes=6, damping=0.02, stability_modes=4,
-                          stability_harmonics=3)
+    model = gearsim.load(III)
+    kw = dict(harmonics=10, modes=6, damping=0.02, stability_modes=4, stability_harmonics=3)
+    full = model.hb_sweep("1500:3000:6 rpm", **kw)
+    _stop_after(monkeypatch, 3)
+    with pytest.raises(SweepInterrupted):
+        model.hb_sweep("1500:3000:6 rpm", out=out, **kw)
+    parts = tmp_path / "iii.nc.parts"
+    assert sorted(p.name for p in parts.glob("point-*.npz")) == [
+        f"point-{i:07d}.npz" for i in range(3)]
+    damaged = parts / "point-0000001.npz"
+    damaged.write_bytes(damaged.read_bytes()[:100])
+    monkeypatch.setattr(hb_run, "_after_point", lambda pt: None)
     with pytest.raises(CaseError, match=re.escape("harmonics: stored 10, now 11")):
-        run_speed_sweep(case, other, 1500 * RPM, 3000 * RPM, 6, out=out, resume=True)
-    run = run_speed_sweep(*args, out=out, resume=True)
-    assert run.reused == 3 and [p.index for p in run.points] == list(range(6))
-    for a, b in zip(run.points, full.points):
-        assert np.allclose(a.metrics["coefficients"], b.metrics["coefficients"], rtol=1e-12,
-                           atol=0) and a.flags == b.flags and a.stable == b.stable
+        model.hb_sweep("1500:3000:6 rpm", out=out, resume=True, **{**kw, "harmonics": 11})
+    res = model.hb_sweep("1500:3000:6 rpm", out=out, resume=True, **kw)
+    assert res.reused == 2 and [p.index for p in res.points] == list(range(6))
+    _same(res.to_dataset(), full.to_dataset())
+    _same(gearsim.open_result(out).to_dataset(), full.to_dataset())
+
+
+def test_damping_replaces_the_case_ratio():
+    """``damping`` replaces ``[damping] modal_ratio`` (model.with_damping): the sweep at
+    damping=0.02 is the sweep of the case with modal_ratio = 0.02."""
+    kw = dict(harmonics=6, modes=4, stability="none", harmonic_check=False)
+    a = gearsim.load(III).hb_sweep("2000:2400:2 rpm", damping=0.02, **kw)
+    b = gearsim.load(III).with_changes({"damping.modal_ratio": 0.02}).hb_sweep(
+        "2000:2400:2 rpm", **kw)
+    _same(a.to_dataset(), b.to_dataset())
+    assert a.summary()["modal_damping_ratio"] == 0.02
 
 
 def test_settings_and_model_checks():
@@ -423,7 +486,7 @@ def test_settings_and_model_checks():
         "harmonics = 0: must be a whole number >= 1",
         "stability = 'fast': allowed hill, monodromy, none",
         "orders = 0: must be >= 1"]
-    sm = build_speed_model(load_case(III), SweepSettings(damping=0.02, modes=4))
+    sm = build_speed_model(case_iii(0.02), SweepSettings(modes=4))
     assert sm.n_rigid == 1 and sm.n_elastic == 91 and sm.system.n == 4
     r = (50 / 44) / (89.4 / 80)
     assert sm.unbalanced_load == pytest.approx(abs(1 - r) / (1 + r), rel=1e-3)

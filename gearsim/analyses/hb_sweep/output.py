@@ -275,15 +275,18 @@ class HBSweepResult(Result):
         ax.set_xlabel("input speed [rpm]")
         ax.set_ylabel("DTE [µm]")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="best")
+        ax.legend(fontsize=7, loc="best", title="solid: stable, dashed: unstable",
+                  title_fontsize=7)
+        pad = 6
         if rpm.size and ds["mesh_frequency"].size and rpm[0] > 0:
             ratio = float(ds["mesh_frequency"].values[0, 0] / rpm[0])
             if ratio > 0:
                 top = ax.secondary_xaxis("top", functions=(lambda s: s * ratio,
                                                            lambda f: f / ratio))
                 top.set_xlabel(f"mesh frequency of {self.meshes[0]} [Hz]")
-        ax.set_title(f"{ds.attrs.get('case_name', '')}: {ds.attrs.get('method', '')}\n"
-                     "solid: stable, dashed: unstable", fontsize=9)
+                pad = 30
+        ax.set_title(f"{ds.attrs.get('case_name', '')}: {ds.attrs.get('method', '')}",
+                     fontsize=9, pad=pad)
         return ax
 
 

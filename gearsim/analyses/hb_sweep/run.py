@@ -35,6 +35,7 @@ from gearsim.jobs.point import short_hash
 from gearsim.jobs.progress import progress_bar
 from gearsim.jobs.store import PartStore
 from gearsim.results.io import load_result
+from solvers.hb.threads import single_blas_thread
 
 FORMAT = "gearsim-hb-sweep-2"
 DIRECTIONS = ("up", "down", None)
@@ -143,7 +144,8 @@ def hb_sweep(model, speed, *, torque=None, harmonics=20, damping=None, nonlinear
     elif resume:
         raise CaseError("resume: give out, the result file the sweep was stored under")
 
-    sm = build_speed_model(model.case, settings)
+    with single_blas_thread():      # the modes do not depend on earlier BLAS thread settings
+        sm = build_speed_model(model.case, settings)
     points = list(stored)
     if nonlinear:
         gen = nltv_branch(sm, speeds[0], speeds[-1], len(speeds),

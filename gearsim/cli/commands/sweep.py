@@ -1,13 +1,16 @@
 """``gearsim sweep CASE --from 1000rpm --to 10000rpm``: steady-state DTE against speed by
-harmonic balance (LTV: one solve per speed; NLTV: continuation through folds), with Floquet
-stability, a harmonic check per point, netCDF/CSV/JSON results, a plot, interrupt and resume."""
+harmonic balance, a thin wrapper over ``gearsim.load(CASE).hb_sweep(...)``
+(:func:`gearsim.analyses.hb_sweep.hb_sweep`): parse, call, print, save the CSV and the plot."""
 
 from __future__ import annotations
 
 import json
 import math
 import os
+import re
 import sys
+
+import numpy as np
 
 from gearsim.errors import CaseError
 
@@ -72,105 +75,109 @@ def add_parser(sub):
     p.add_argument("--plot", nargs="?", const="", default=None, metavar="PNG",
                    help="write a plot (default <result>.png)")
     p.add_argument("--json", action="store_true",
-                   help="print a JSON summary (peak speeds, max RMS, folds, bifurcations)")
+                   help="print the result's summary as JSON (SI units: m, rad/s, Hz)")
     p.add_argument("--resume", action="store_true", help="continue an interrupted sweep at --out")
     p.add_argument("--overwrite", action="store_true", help="replace an existing result")
     p.set_defaults(func=run)
 
 
+#: Library argument names -> the options that set them.
+OPTIONS = {"speed": "--from/--to", "harmonic_check": "--no-harmonic-check",
+           "check_raise": "--no-harmonic-check"}
+
+
+def _option(name: str) -> str:
+    return OPTIONS.get(name, "--" + name.replace("_", "-"))
+
+
+def _flags(line: str) -> str:
+    """A library message in option terms: ``harmonics = 0: ...`` -> ``--harmonics = 0: ...``,
+    ``resume=True`` -> ``--resume``, ``damping=0.02`` -> ``--damping 0.02``."""
+    m = re.match(r"^([a-z_]+)( = |: )", line)
+    if m and m.group(1) not in ("point",):
+        line = _option(m.group(1)) + line[len(m.group(1)):]
+    line = re.sub(r"\b(resume|overwrite)=True\b", lambda k: "--" + k.group(1), line)
+    return re.sub(r"\b(damping)=([0-9.]+)", lambda k: f"--{k.group(1)} {k.group(2)}", line)
+
+
 def _speed(text, option):
-    from gearsim.case.units import to_si
+    from gearsim.case.units import as_si
     try:
-        v = to_si(text, "speed")
-    except ValueError as exc:
-        raise CaseError(f"{option} = {text} {exc}") from None
-    if not v > 0:
-        raise CaseError(f"{option} = {text}: must be a positive speed, e.g. 1000rpm")
-    return v
-
-
-def settings_from_args(args):
-    """:class:`~gearsim.analyses.hb_sweep.model.SweepSettings` from the parsed options (one line per bad
-    option)."""
-    from gearsim.analyses.hb_sweep.model import SweepSettings
-    from gearsim.case.units import to_si
-
-    torque = None
-    if args.torque is not None:
-        try:
-            torque = to_si(args.torque, "torque")
-        except ValueError as exc:
-            raise CaseError(f"--torque = {args.torque} {exc}") from None
-    H = args.harmonics if args.harmonics is not None else (15 if args.nonlinear else 20)
-    s = SweepSettings(harmonics=H, modes=args.modes, nonlinear=args.nonlinear, torque=torque,
-                      damping=args.damping, samples=args.samples, slices=args.slices,
-                      stability=args.stability, stability_modes=args.stability_modes,
-                      stability_harmonics=args.stability_harmonics,
-                      check_raise=0 if args.no_harmonic_check else None, orders=args.orders,
-                      contact_damping=args.contact_damping)
-    try:
-        s.validate()
+        return as_si(text, "speed", option, positive=True)
     except CaseError as exc:
-        raise CaseError([_option(p) for p in exc.problems]) from None
-    return s
+        raise CaseError([_flags(p) for p in exc.problems]) from None
 
 
-def _option(problem: str) -> str:
-    """``harmonics = 0: ...`` -> ``--harmonics = 0: ...``."""
-    name, _, rest = problem.partition(" = ")
-    opt = {"check_raise": "--no-harmonic-check"}.get(name, "--" + name.replace("_", "-"))
-    return f"{opt} = {rest}" if rest else problem
-
-
-def run(args) -> int:
-    """Run the subcommand; returns the exit status."""
-    from gearsim.case.loader import load_case
-    from gearsim.analyses.hb_sweep.output import plot_speed_sweep, summary, write_csv
-    from gearsim.analyses.hb_sweep.run import SpeedSweepInterrupted, run_speed_sweep
-
-    if args.resume and args.overwrite:
-        raise CaseError("--resume and --overwrite exclude each other")
+def call_args(args) -> dict:
+    """The keyword arguments of ``model.hb_sweep`` from the parsed options."""
     if args.points < 2:
         raise CaseError(f"--points = {args.points}: need at least 2")
     a = _speed(args.speed_from, "--from")
     b = _speed(args.speed_to, "--to")
     if a == b:
         raise CaseError(f"--from = --to = {args.speed_from}: give a range")
-    settings = settings_from_args(args)
-    case = load_case(args.case)
-    with open(args.case, "rb") as fh:
-        text = fh.read().decode("utf-8")
+    H = args.harmonics if args.harmonics is not None else (15 if args.nonlinear else 20)
+    return dict(speed=np.linspace(a, b, args.points), torque=args.torque, harmonics=H,
+                damping=args.damping, nonlinear=args.nonlinear, modes=args.modes,
+                direction=args.direction, stability=args.stability,
+                stability_modes=args.stability_modes,
+                stability_harmonics=args.stability_harmonics,
+                harmonic_check=not args.no_harmonic_check, orders=args.orders,
+                samples=args.samples, slices=args.slices, contact_damping=args.contact_damping)
+
+
+def run(args) -> int:
+    """Run the subcommand; returns the exit status."""
+    import gearsim
+    from gearsim.analyses.hb_sweep.output import csv_text
+    from gearsim.jobs.engine import SweepInterrupted
+    from gearsim.jobs.store import atomic_write_bytes
+
+    if args.resume and args.overwrite:
+        raise CaseError("--resume and --overwrite exclude each other")
+    kw = call_args(args)
     out = args.out or f"{os.path.splitext(os.path.basename(args.case))[0]}.sweep.nc"
     try:
-        result = run_speed_sweep(case, settings, a, b, points=args.points,
-                                 direction=args.direction, out=out, resume=args.resume,
-                                 overwrite=args.overwrite, case_text=text)
-    except SpeedSweepInterrupted as exc:
-        print(f"gearsim sweep: {exc}", file=sys.stderr)
-        if exc.run.points:
-            print(f"gearsim sweep: partial result in {out}", file=sys.stderr)
+        model = gearsim.load(args.case)
+        result = model.hb_sweep(**kw, out=out, resume=args.resume, overwrite=args.overwrite)
+    except CaseError as exc:
+        raise CaseError([_flags(p) for p in exc.problems], exc.source) from None
+    except SweepInterrupted as exc:
+        print(f"gearsim sweep: {_flags(str(exc))}", file=sys.stderr)
         return 130
-    ds = result.dataset
-    info = summary(ds)
+    info = result.summary()
     info["result"] = out
     if args.csv:
-        info["csv"] = write_csv(ds, args.csv)
+        text = csv_text(result).encode("utf-8")
+        atomic_write_bytes(args.csv, lambda fh: fh.write(text))
+        info["csv"] = args.csv
     if args.plot is not None:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
         png = args.plot or os.path.splitext(out)[0] + ".png"
-        info["plot"] = plot_speed_sweep(ds, png)
+        fig, ax = plt.subplots(figsize=(8, 5.5))
+        result.plot_dte(ax=ax)
+        fig.tight_layout()
+        fig.savefig(png, dpi=110)
+        plt.close(fig)
+        info["plot"] = png
     if args.json:
         print(json.dumps(info, indent=1))
         return 0
-    _report(info, ds, result)
+    _report(info, result)
     return 0
 
 
-def _report(info, ds, result) -> None:
-    reused = getattr(result, "reused", 0)
+RPM, UM = 30 / math.pi, 1e6      # display units
+
+
+def _report(info, result) -> None:
     print(f"{info['case']}: {info['method']}")
-    print(f"  {info['n_points']} points over {info['speed_rpm'][0]:.6g}-{info['speed_rpm'][1]:.6g} "
-          f"rpm ({reused} from before), H = {info['harmonics']}, {info['modes']} elastic modes "
-          f"(rigid drive-line rotation removed)")
+    print(f"  {info['n_points']} points over {info['speed_min_rad_s'] * RPM:.6g}-"
+          f"{info['speed_max_rad_s'] * RPM:.6g} rpm ({result.reused} from before), "
+          f"H = {info['harmonics']}, {info['modes']} elastic modes (rigid drive-line rotation "
+          f"removed), modal damping {100 * info['modal_damping_ratio']:.3g} %")
     if info["unbalanced_load"] > 1e-6:
         print(f"  note: the load does net work on the rigid drive-line rotation ("
               f"{100 * info['unbalanced_load']:.3g} % of its gross work, e.g. a tooth ratio "
@@ -180,26 +187,29 @@ def _report(info, ds, result) -> None:
               f"multipliers sit on the unit circle (stability marginal; --damping adds modal "
               f"damping)")
     for m, d in info["meshes"].items():
-        peaks = ", ".join(f"{s:.5g}" for s in d["peak_speeds_rpm"])
-        print(f"  {m}: max DTE RMS {d['max_rms_um']:.4g} um at {d['max_rms_speed_rpm']:.5g} rpm "
-              f"({d['max_rms_mesh_frequency_hz']:.5g} Hz); peaks at {peaks} rpm")
+        peaks = ", ".join(f"{s * RPM:.5g}" for s in d["peak_speeds_rad_s"])
+        print(f"  {m}: max DTE RMS {d['max_rms_m'] * UM:.4g} um at "
+              f"{d['max_rms_speed_rad_s'] * RPM:.5g} rpm ({d['max_rms_mesh_frequency_hz']:.5g} Hz)"
+              f"; peaks at {peaks} rpm")
     print(f"  stability: {info['stability']}")
-    if info["unstable_ranges_rpm"]:
-        rng = ", ".join(f"{a:.5g}-{b:.5g}" for a, b in info["unstable_ranges_rpm"])
+    if info["unstable_ranges_rad_s"]:
+        rng = ", ".join(f"{a * RPM:.5g}-{b * RPM:.5g}" for a, b in info["unstable_ranges_rad_s"])
         print(f"    unstable at {rng} rpm")
     elif info["all_stable"]:
         print("    every point stable")
     if info["folds"]:
-        print("  folds at " + ", ".join(f"{f['speed_rpm']:.6g} rpm ({f['mesh_frequency_hz']:.6g} Hz)"
+        print("  folds at " + ", ".join(f"{f['speed_rad_s'] * RPM:.6g} rpm "
+                                        f"({f['mesh_frequency_hz']:.6g} Hz)"
                                         for f in info["folds"]))
     other = [b for b in info["bifurcations"] if b["kind"] != "fold"]
     if other:
-        print("  bifurcations: " + ", ".join(f"{b['kind']} at {b['speed_rpm']:.5g} rpm"
+        print("  bifurcations: " + ", ".join(f"{b['kind']} at {b['speed_rad_s'] * RPM:.5g} rpm"
                                              for b in other[:10])
               + (f" and {len(other) - 10} more" if len(other) > 10 else ""))
     conv = "converged at every point" if info["harmonics_converged"] else "NOT converged everywhere"
     chg = info["worst_harmonic_change"]
-    print(f"  harmonics: {conv} (worst top-energy fraction {info['worst_top_energy_fraction']:.2g}"
+    top = info["worst_top_energy_fraction"]
+    print(f"  harmonics: {conv} (worst top-energy fraction {top if top is None else f'{top:.2g}'}"
           + (f", worst change {chg:.2g})" if chg is not None and math.isfinite(chg) else ")"))
     print(f"  result: {info['result']}" + (f", csv: {info['csv']}" if "csv" in info else "")
           + (f", plot: {info['plot']}" if "plot" in info else ""))
