@@ -4,8 +4,9 @@ time of a 500-point speed sweep with flexible (plate) bodies.
 Run:  python benchmarks/hb_gear.py [--quick] [--full-ode]
 
 Model: cases/paper/assembly_III_ltv.toml (Vinayak & Singh 1998 assembly III, annular-plate
-bodies, one/two-pair time-varying line mesh, 50/44 teeth), 5 % modal damping added (the case has
-none), rigid drive-line rotation removed (gearsim.analyses.hb_sweep.model.build_speed_model).
+bodies, one/two-pair time-varying line mesh, 50/44 teeth), 5 % modal damping (``model.with_damping``;
+the case has none), rigid drive-line rotation removed (gearsim.analyses.hb_sweep.model.build_speed_model;
+``model.hb_sweep`` is the public route over the same code).
 
 Per speed point (1500 and 3000 rpm; 20 elastic modes, modes up to 3.1 kHz, the mesh modes
 included; --full-ode also the 91-mode model at 1500 rpm, ~3 min of CVODE):
@@ -48,7 +49,7 @@ import scipy.linalg  # noqa: F401  -- loaded before BLAS thread limits
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from gearsim.case.loader import load_case  # noqa: E402
+import gearsim  # noqa: E402
 from gearsim.analyses.hb_sweep.model import SweepSettings, build_speed_model  # noqa: E402
 from gearsim.analyses.hb_sweep.solve import ltv_sweep  # noqa: E402
 from solvers.hb import solve_ltv  # noqa: E402
@@ -57,6 +58,11 @@ from solvers.hb.threads import single_blas_thread  # noqa: E402
 CASE = ROOT / "cases" / "paper" / "assembly_III_ltv.toml"
 RPM = math.pi / 30
 ORDERS = 8
+
+
+def damped_case(zeta=0.05):
+    """Assembly III with modal damping ``zeta`` (replacing the case's ``[damping] modal_ratio``)."""
+    return gearsim.load(str(CASE)).with_damping(zeta).case
 
 
 def best_of(fn, repeats=3):
@@ -84,8 +90,8 @@ def error(Y, ref):
 def per_point(modes, rpm, repeats):
     from solvers.steady_state import steady_state
 
-    settings = SweepSettings(damping=0.05, modes=modes, stability="none", check_raise=0)
-    sm = build_speed_model(load_case(str(CASE)), settings)
+    settings = SweepSettings(modes=modes, stability="none", check_raise=0)
+    sm = build_speed_model(damped_case(), settings)
     system = sm.at(rpm * RPM)
     ref = dte_harmonics(sm, solve_ltv(system, 40))
     load0 = os.getloadavg()
@@ -100,7 +106,7 @@ def per_point(modes, rpm, repeats):
             chosen = (H, e)
             break
     H, e_hb = chosen
-    sm_H = build_speed_model(load_case(str(CASE)), dataclasses.replace(settings, harmonics=H))
+    sm_H = build_speed_model(damped_case(), dataclasses.replace(settings, harmonics=H))
     speeds = np.linspace(0.99, 1.01, 21) * rpm * RPM  # the point amid a short sweep
     list(ltv_sweep(sm_H, speeds[:2]))                # warm-up (imports)
     _, t_sweep = best_of(lambda: list(ltv_sweep(sm_H, speeds)), repeats)
@@ -118,12 +124,12 @@ def per_point(modes, rpm, repeats):
 
 
 def sweep(n_points, baseline_points=25):
-    case = load_case(str(CASE))
+    case = damped_case()
     speeds = np.linspace(1000, 10000, n_points) * RPM
     out = {"points": n_points, "speed_rpm": [1000, 10000], "harmonics": 20}
-    variants = {"hb_only": SweepSettings(damping=0.05, stability="none", check_raise=0),
-                "with_harmonic_check": SweepSettings(damping=0.05, stability="none"),
-                "default_gearsim_sweep": SweepSettings(damping=0.05)}
+    variants = {"hb_only": SweepSettings(stability="none", check_raise=0),
+                "with_harmonic_check": SweepSettings(stability="none"),
+                "default_gearsim_sweep": SweepSettings()}
     for name, s in variants.items():
         load0 = os.getloadavg()
         t = time.perf_counter()
