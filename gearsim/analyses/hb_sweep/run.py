@@ -26,7 +26,7 @@ import numpy as np
 
 from gearsim.analyses.hb_sweep.model import SweepSettings, build_speed_model
 from gearsim.analyses.hb_sweep.output import HBSweepResult, build_dataset
-from gearsim.analyses.hb_sweep.solve import _flags, ltv_sweep, nltv_branch
+from gearsim.analyses.hb_sweep.solve import bifurcation_flags, ltv_sweep, nltv_branch
 from gearsim.analyses.hb_sweep.store import point_record, stored_points
 from gearsim.case.units import as_si, as_si_range
 from gearsim.errors import CaseError
@@ -244,7 +244,7 @@ def _with_ltv_flags(points) -> list:
     pts = sorted(points, key=lambda p: p.index)
     prev = None
     for p in pts:
-        p.flags = _flags(prev, p.multipliers)
+        p.flags = bifurcation_flags(prev, p.multipliers)
         prev = p.multipliers
     return pts
 

@@ -88,7 +88,7 @@ def _stability_label(mult) -> float:
     return 1.0 if float(np.max(np.abs(mult))) < 1.0 + STAB_TOL else 0.0
 
 
-def _flags(prev, mult) -> list:
+def bifurcation_flags(prev, mult) -> list:
     """Bifurcations between two sets of multipliers (:func:`solvers.floquet.classify_crossing`),
     multipliers within ``STAB_TOL`` of the unit circle counted as inside (undamped modes sit on
     it, and Hill's multipliers carry errors of that order), each kind once."""
@@ -192,7 +192,7 @@ def ltv_sweep(sm: SpeedModel, speeds, skip=(), previous_multipliers=None) -> Ite
                 raise SolverError(f"LTV steady state at {where(sm, w)} (point {i}): {exc}") from None
             ok = met["top_fraction"] <= ENERGY_TOL and (math.isnan(change) or change <= CHANGE_TOL)
             yield SweepPoint(i, float(speeds[i]), met, mult, _stability_label(mult), change,
-                             bool(ok), sol.residual_norm, _flags(prev, mult))
+                             bool(ok), sol.residual_norm, bifurcation_flags(prev, mult))
             prev = mult
 
 
@@ -274,8 +274,8 @@ def nltv_branch(sm: SpeedModel, speed_start: float, speed_end: float, points: in
         mult = np.zeros(0, complex) if pt.multipliers is None else np.asarray(pt.multipliers)
         fold = math.nan if pt.fold_p is None else float(sm.speed(pt.fold_p))
         # folds from the continuation (dp/ds changes sign); multiplier crossings recomputed
-        # with the tolerance of _flags (the driver counts |mu| > 1 exactly)
-        flags = (["fold"] if "fold" in pt.flags else []) + _flags(prev, mult)
+        # with the tolerance of bifurcation_flags (the driver counts |mu| > 1 exactly)
+        flags = (["fold"] if "fold" in pt.flags else []) + bifurcation_flags(prev, mult)
         prev = mult
         yield SweepPoint(pt.index, float(sm.speed(pt.p)), met, mult, _stability_label(mult),
                          math.nan, bool(met["top_fraction"] <= ENERGY_TOL), float(pt.residual),
