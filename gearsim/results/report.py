@@ -190,11 +190,13 @@ def section_dte_sweep(ctx: ReportContext) -> str:
     fig, ax = _figure(size=(7, 4))
     sweep.plot_dte(ax=ax)
     fig.tight_layout()
-    peaks = sweep.peaks_text() if hasattr(sweep, "peaks_text") else ""
+    peaks = "; ".join(f"{m}: max RMS {1e6 * d['max_rms_m']:.3g} µm at "
+                      f"{d['max_rms_speed_rad_s'] / RPM:.0f} rpm"
+                      for m, d in sweep.summary()["meshes"].items())
     return (f"<p>Steady-state DTE against speed by harmonic balance "
             f"({harmonics} harmonics, {100 * zeta:g} % modal damping"
             f"{'' if ctx.quick else ', Hill stability'}), {lo / RPM:.0f}–{hi / RPM:.0f} rpm.</p>"
-            + (f"<p>{html.escape(peaks)}</p>" if peaks else "") + figure_png(fig))
+            + (f"<p>{html.escape(peaks)}.</p>" if peaks else "") + figure_png(fig))
 
 
 def _speed_range(ctx) -> tuple[float, float]:
