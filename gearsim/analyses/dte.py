@@ -23,18 +23,26 @@ lose contact (``negative_force_fraction``; use ``nonlinear=True``).
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
-import sys
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from gearsim.assembly.reduction import GearSystem, gear_system, has_damping
+from gearsim.case.units import as_si
 from gearsim.errors import CaseError
+from gearsim.jobs.progress import progress_bar
+from gearsim.results.base import Result, new_axes
 from solvers.errors import SolverError
 
 RPM = 60.0 / (2.0 * math.pi)
+
+#: What to give when the model has no damping (argument names of the API, not CLI flags).
+NO_DAMPING = ("the model has no damping, so no steady state: give damping (the modal ratio, "
+              "e.g. 0.05), [damping] modal_ratio or meshes[].damping_ratio")
 
 
 class DTEFailed(SolverError):
@@ -46,8 +54,8 @@ class DTEFailed(SolverError):
         self.trajectory = trajectory
 
 
-@dataclass
-class DTEResult:
+@dataclass(repr=False)
+class DTEResult(Result):
     """Steady periodic response at one operating point (see the module docstring).
 
     Attributes
@@ -73,9 +81,14 @@ class DTEResult:
         Per mesh (NLTV; None for the linear model).
     n_periods : int
         Base periods integrated until the steady state was accepted.
+    harmonics : int
+        Mesh orders of ``order_amplitude`` in the dataset.
     x, v : (S, n_r) arrays
-        The state at the samples (elastic modal coordinates of the reduced system).
+        The state at the samples (elastic modal coordinates of the reduced system; not kept
+        in the result file).
     """
+
+    kind = "dte"
 
     case_name: str
     speed: float
@@ -104,14 +117,17 @@ class DTEResult:
     case_toml: str = ""
     x: np.ndarray | None = None
     v: np.ndarray | None = None
+    harmonics: int = 10
 
     # ------------------------------------------------------------------ figures
     @property
     def meshes(self) -> list:
         return list(self.dte)
 
-    def order_amplitudes(self, mesh: str, orders: int = 10) -> np.ndarray:
-        """One-sided amplitudes [m] of mesh orders 1..orders (``2 |Y_{o N_m}|``)."""
+    def order_amplitudes(self, mesh: str, orders: int | None = None) -> np.ndarray:
+        """One-sided amplitudes [m] of mesh orders 1..orders (``2 |Y_{o N_m}|``; default
+        ``harmonics``)."""
+        orders = self.harmonics if orders is None else int(orders)
         c = self.spectrum[mesh]
         N = self.mesh_harmonics.get(mesh, 1)
         k = N * np.arange(1, orders + 1)
@@ -120,9 +136,9 @@ class DTEResult:
         out[ok] = 2.0 * np.abs(c[k[ok]])
         return out
 
-    def summary(self, mesh: str) -> dict:
+    def mesh_summary(self, mesh: str) -> dict:
         """Mean, RMS and peak-to-peak of the DTE (fluctuating part) [m], mesh-force figures [N]
-        and the dynamic factor."""
+        and the dynamic factor of one mesh."""
         y, w = self.dte[mesh], self.mesh_force[mesh]
         f = y - y.mean()
         ws = self.static_mesh_force[mesh]
@@ -135,7 +151,25 @@ class DTEResult:
                 "contact_loss_fraction": self.contact_loss_fraction.get(mesh),
                 "back_contact_fraction": self.back_contact_fraction.get(mesh)}
 
-    def to_dict(self, orders: int = 10, curves: bool = False) -> dict:
+    def summary(self, mesh: str | None = None) -> dict:
+        """Headline figures, SI units in the keys (``<mesh>.dte_peak_to_peak_m`` ...); with
+        ``mesh``, that mesh's figures (:meth:`mesh_summary`)."""
+        if mesh is not None:
+            return self.mesh_summary(mesh)
+        out = {"case": self.case_name, "speed_rad_s": float(self.speed),
+               "torque_N_m": float(self.torque), "backend": self.backend,
+               "nonlinear": bool(self.nonlinear), "n_periods": int(self.n_periods)}
+        units = {"dte_mean": "m", "dte_rms": "m", "dte_peak_to_peak": "m",
+                 "mesh_force_max": "N", "static_mesh_force": "N", "dynamic_factor": ""}
+        for m in self.meshes:
+            s = self.mesh_summary(m)
+            for k, u in units.items():
+                out[f"{m}.{k}" + (f"_{u}" if u else "")] = s[k]
+            if self.nonlinear:
+                out[f"{m}.contact_loss_fraction"] = s["contact_loss_fraction"]
+        return out
+
+    def to_dict(self, orders: int | None = None, curves: bool = False) -> dict:
         """The figures as plain JSON types (SI units, DTE also in um)."""
         out = {"case": self.case_name, "speed_rpm": self.speed * RPM,
                "speed_rad_s": self.speed, "torque_N_m": self.torque, "backend": self.backend,
@@ -144,7 +178,7 @@ class DTEResult:
                "section_error": self.error, "closure": self.closure,
                "wall_time_s": self.wall_time, "settings": self.settings, "meshes": {}}
         for m in self.meshes:
-            s = self.summary(m)
+            s = self.mesh_summary(m)
             d = {k: v for k, v in s.items()}
             d.update({"dte_mean_um": s["dte_mean"] * 1e6, "dte_rms_um": s["dte_rms"] * 1e6,
                       "dte_peak_to_peak_um": s["dte_peak_to_peak"] * 1e6,
@@ -161,124 +195,175 @@ class DTEResult:
             for s, F in self.bearing_force.items()}
         return out
 
+
     # ------------------------------------------------------------------ dataset and plots
     def to_dataset(self):
-        """An :class:`xarray.Dataset` (``gearsim.results.io.save_result`` writes it): variables on
-        ``(mesh, sample)``, ``(mesh, harmonic)``, ``(bearing_row, sample)`` and per mesh; the
-        samples over one period are its "sweep" dimension (``gearsim plot dte.nc --var dte``
-        draws the traces)."""
-        import hashlib
-        import json
-
+        """An :class:`xarray.Dataset` in SI units: the traces on ``(mesh, sample)``
+        (``dte`` [m], ``mesh_force`` [N]; ``tau`` [rad] and ``time`` [s] along ``sample``),
+        the base-harmonic coefficients ``dte_spectrum`` on ``(mesh, harmonic)`` with their
+        ``mesh_order``, ``order_amplitude`` [m] on ``(mesh, order)``, the bearing forces on
+        ``(bearing_row, sample)`` and the per-mesh figures (``dte_mean``, ``dte_rms``,
+        ``dte_peak_to_peak`` [m], ``static_mesh_force`` [N], ``dynamic_factor``, contact
+        fractions); ``speed`` [rad/s] and ``torque`` [N m] are scalar coordinates."""
         import xarray as xr
 
         import gearsim
         meshes = self.meshes
         H = max(c.size for c in self.spectrum.values())
         spec = np.full((len(meshes), H), np.nan + 0j)
-        order = np.full((len(meshes), H), np.nan)
+        morder = np.full((len(meshes), H), np.nan)
         for i, m in enumerate(meshes):
             spec[i, : self.spectrum[m].size] = self.spectrum[m]
-            order[i] = np.arange(H) / self.mesh_harmonics.get(m, 1)
+            morder[i] = np.arange(H) / self.mesh_harmonics.get(m, 1)
         rows = [f"{s}:{lab}" for s in self.bearing_force for lab in self.bearing_labels[s]]
         bf = (np.concatenate([self.bearing_force[s] for s in self.bearing_force], axis=1).T
               if rows else np.zeros((0, self.tau.size)))
-        summ = [self.summary(m) for m in meshes]
+        summ = [self.mesh_summary(m) for m in meshes]
 
-        def per_mesh(key):
-            return ("mesh", np.array([np.nan if s[key] is None else s[key] for s in summ]))
+        def per_mesh(key, units, long_name):
+            return ("mesh", np.array([np.nan if s[key] is None else s[key] for s in summ]),
+                    {"units": units, "long_name": long_name})
 
         ds = xr.Dataset(
-            {"status": ("sample", np.full(self.tau.size, "ok")),
-             "dte": (("mesh", "sample"), np.array([self.dte[m] for m in meshes]),
+            {"dte": (("mesh", "sample"), np.array([self.dte[m] for m in meshes]),
                      {"units": "m", "long_name": "dynamic transmission error"}),
              "mesh_force": (("mesh", "sample"), np.array([self.mesh_force[m] for m in meshes]),
                             {"units": "N", "long_name": "dynamic mesh force"}),
              "dte_spectrum": (("mesh", "harmonic"), spec,
                               {"units": "m", "long_name": "DTE base-harmonic coefficient Y_k"}),
-             "order": (("mesh", "harmonic"), order, {"units": "1", "long_name": "mesh order"}),
+             "mesh_order": (("mesh", "harmonic"), morder,
+                            {"units": "1", "long_name": "mesh order of base harmonic k"}),
+             "order_amplitude": (("mesh", "order"),
+                                 np.array([self.order_amplitudes(m) for m in meshes]),
+                                 {"units": "m", "long_name": "DTE amplitude per mesh order"}),
              "bearing_force": (("bearing_row", "sample"), bf,
                                {"units": "N or N m", "long_name": "bearing force"}),
-             "dte_mean": per_mesh("dte_mean") + ({"units": "m"},),
-             "dte_rms": per_mesh("dte_rms") + ({"units": "m"},),
-             "dte_peak_to_peak": per_mesh("dte_peak_to_peak") + ({"units": "m"},),
-             "static_mesh_force": per_mesh("static_mesh_force") + ({"units": "N"},),
-             "dynamic_factor": per_mesh("dynamic_factor") + ({"units": "1"},),
-             "contact_loss_fraction": per_mesh("contact_loss_fraction") + ({"units": "1"},),
-             "back_contact_fraction": per_mesh("back_contact_fraction") + ({"units": "1"},)},
+             "dte_mean": per_mesh("dte_mean", "m", "mean DTE"),
+             "dte_rms": per_mesh("dte_rms", "m", "RMS of the DTE fluctuation"),
+             "dte_peak_to_peak": per_mesh("dte_peak_to_peak", "m", "DTE peak-to-peak"),
+             "static_mesh_force": per_mesh("static_mesh_force", "N", "static mesh force"),
+             "dynamic_factor": per_mesh("dynamic_factor", "1",
+                                        "max dynamic / static mesh force"),
+             "contact_loss_fraction": per_mesh("contact_loss_fraction", "1",
+                                               "fraction of the period out of contact"),
+             "back_contact_fraction": per_mesh("back_contact_fraction", "1",
+                                               "fraction of the period in back contact")},
             coords={"mesh": meshes, "sample": np.arange(self.tau.size),
                     "tau": ("sample", self.tau, {"units": "rad", "long_name": "base phase"}),
                     "time": ("sample", self.t, {"units": "s"}),
-                    "harmonic": np.arange(H), "bearing_row": rows})
+                    "harmonic": np.arange(H), "order": np.arange(1, self.harmonics + 1),
+                    "bearing_row": rows,
+                    "speed": ((), float(self.speed), {"units": "rad/s",
+                                                      "long_name": "input speed"}),
+                    "torque": ((), float(self.torque), {"units": "N m",
+                                                        "long_name": "input torque"})})
         ds.attrs.update({
-            "kind": "dte", "case_name": self.case_name, "case_toml": self.case_toml,
+            "gearsim_result": self.kind, "kind": "dte", "case_name": self.case_name,
+            "case_toml": self.case_toml,
             "case_hash": hashlib.sha256(self.case_toml.encode()).hexdigest(),
             "gearsim_version": gearsim.__version__, "sweep_dims": json.dumps(["sample"]),
-            "speed_rpm": self.speed * RPM, "torque_N_m": self.torque, "backend": self.backend,
-            "nonlinear": int(self.nonlinear), "rotation_terms": int(self.rotation_terms),
-            "n_periods": self.n_periods, "period_s": self.period,
-            "section_error": self.error, "settings": json.dumps(self.settings),
+            "backend": self.backend, "nonlinear": int(self.nonlinear),
+            "rotation_terms": int(self.rotation_terms), "n_periods": int(self.n_periods),
+            "period_s": self.period, "section_error": self.error, "closure": self.closure,
+            "wall_time_s": self.wall_time, "settings": json.dumps(self.settings),
             "mesh_harmonics": json.dumps(self.mesh_harmonics),
+            "bearing_labels": json.dumps(self.bearing_labels),
             "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
         return ds
 
-    def plot_trace(self, path: str) -> str:
-        """DTE [um] and mesh force [N] over one period, one column per mesh."""
-        plt = _pyplot()
-        n = len(self.meshes)
-        fig, ax = plt.subplots(2, n, figsize=(6.5 * n, 5.5), squeeze=False, sharex="col")
-        for i, m in enumerate(self.meshes):
-            cyc = np.append(self.tau, 2 * np.pi) / (2 * np.pi) * self.mesh_harmonics.get(m, 1)
-            s = self.summary(m)
-            ax[0, i].plot(cyc, np.append(self.dte[m], self.dte[m][0]) * 1e6)
-            ax[0, i].set_ylabel("DTE [µm]")
-            ax[0, i].set_title(f"{m}: {self.speed * RPM:.5g} rpm, {self.torque:.4g} N m; "
-                               f"p-p {s['dte_peak_to_peak'] * 1e6:.3g} µm")
-            ax[1, i].plot(cyc, np.append(self.mesh_force[m], self.mesh_force[m][0]))
-            ax[1, i].axhline(s["static_mesh_force"], color="0.5", ls="--", lw=0.8)
-            ax[1, i].set_ylabel("mesh force [N]")
-            ax[1, i].set_xlabel("mesh cycles")
-            ax[1, i].set_title(f"dynamic factor {s['dynamic_factor']:.4g}")
-        for a in ax.ravel():
-            a.grid(alpha=0.3)
-        return _save(fig, plt, path)
+    @classmethod
+    def from_dataset(cls, ds) -> "DTEResult":
+        """The result back from :meth:`to_dataset` (the modal state ``x``, ``v`` and the
+        section history are not stored)."""
+        meshes = [str(m) for m in ds["mesh"].values]
+        harm = json.loads(ds.attrs["mesh_harmonics"])
+        labels = json.loads(ds.attrs.get("bearing_labels", "{}"))
+        rows = [str(r) for r in ds["bearing_row"].values]
+        bf = np.asarray(ds["bearing_force"].values)
+        bearing, r0 = {}, 0
+        for s, labs in labels.items():
+            bearing[s] = bf[r0: r0 + len(labs)].T.copy()
+            r0 += len(labs)
+        assert r0 == len(rows)
 
-    def plot_spectrum(self, path: str, orders: int = 10) -> str:
-        """DTE amplitude [um] against mesh order, one panel per mesh."""
-        plt = _pyplot()
-        n = len(self.meshes)
-        fig, ax = plt.subplots(1, n, figsize=(6.5 * n, 3.8), squeeze=False)
-        for i, m in enumerate(self.meshes):
+        def frac(var):
+            return {m: (None if not np.isfinite(v) else float(v))
+                    for m, v in zip(meshes, ds[var].values)}
+
+        spec = {}
+        for i, m in enumerate(meshes):
+            c = np.asarray(ds["dte_spectrum"].values[i])
+            spec[m] = c[~np.isnan(c)] if np.iscomplexobj(c) else c
+        return cls(case_name=ds.attrs.get("case_name", ""), speed=float(ds["speed"]),
+                   torque=float(ds["torque"]), backend=ds.attrs["backend"],
+                   nonlinear=bool(ds.attrs["nonlinear"]),
+                   rotation_terms=bool(ds.attrs["rotation_terms"]),
+                   tau=np.asarray(ds["tau"].values), t=np.asarray(ds["time"].values),
+                   period=float(ds.attrs["period_s"]),
+                   dte={m: np.asarray(ds["dte"].values[i]) for i, m in enumerate(meshes)},
+                   mesh_force={m: np.asarray(ds["mesh_force"].values[i])
+                               for i, m in enumerate(meshes)},
+                   bearing_force=bearing, bearing_labels=labels, spectrum=spec,
+                   mesh_harmonics=harm,
+                   static_mesh_force={m: float(v) for m, v in
+                                      zip(meshes, ds["static_mesh_force"].values)},
+                   contact_loss_fraction=frac("contact_loss_fraction"),
+                   back_contact_fraction=frac("back_contact_fraction"),
+                   n_periods=int(ds.attrs["n_periods"]), error=float(ds.attrs["section_error"]),
+                   closure=float(ds.attrs.get("closure", np.nan)), history=np.zeros(0),
+                   wall_time=float(ds.attrs.get("wall_time_s", 0.0)),
+                   settings=json.loads(ds.attrs.get("settings", "{}")),
+                   case_toml=ds.attrs.get("case_toml", ""), harmonics=int(ds.sizes["order"]))
+
+    def _cycles(self, mesh):
+        return np.append(self.tau, 2 * np.pi) / (2 * np.pi) * self.mesh_harmonics.get(mesh, 1)
+
+    def plot_trace(self, ax=None, mesh: str | None = None, quantity: str = "dte"):
+        """The DTE [µm] (``quantity="dte"``) or the mesh force [N] (``"mesh_force"``, with the
+        static force dashed) over one period against mesh cycles; every mesh, or ``mesh``."""
+        if quantity not in ("dte", "mesh_force"):
+            raise CaseError(f"quantity = {quantity!r}: 'dte' or 'mesh_force'")
+        ax = new_axes(ax)
+        for m in ([mesh] if mesh else self.meshes):
+            y = (self.dte if quantity == "dte" else self.mesh_force)[m]
+            y = np.append(y, y[0]) * (1e6 if quantity == "dte" else 1.0)
+            s = self.mesh_summary(m)
+            label = (f"{m}: p-p {s['dte_peak_to_peak'] * 1e6:.3g} µm" if quantity == "dte"
+                     else f"{m}: dynamic factor {s['dynamic_factor']:.4g}")
+            line, = ax.plot(self._cycles(m), y, label=label)
+            if quantity == "mesh_force":
+                ax.axhline(s["static_mesh_force"], color=line.get_color(), ls="--", lw=0.8)
+        ax.set_xlabel("mesh cycles")
+        ax.set_ylabel("DTE [µm]" if quantity == "dte" else "mesh force [N]")
+        ax.set_title(f"{self.speed * RPM:.5g} rpm, {self.torque:.4g} N m")
+        ax.legend()
+        ax.grid(alpha=0.3)
+        return ax
+
+    def plot_spectrum(self, ax=None, mesh: str | None = None, orders: int | None = None):
+        """DTE amplitude [µm] against mesh order (log scale); every mesh, or ``mesh``."""
+        ax = new_axes(ax)
+        orders = self.harmonics if orders is None else int(orders)
+        ms = [mesh] if mesh else self.meshes
+        for j, m in enumerate(ms):
             c = self.spectrum[m]
             N = self.mesh_harmonics.get(m, 1)
             k = np.arange(1, min(c.size, orders * N + 1))
-            ax[0, i].bar(k / N, 2e6 * np.abs(c[k]), width=0.6 / N)
-            ax[0, i].set_yscale("log")
-            ax[0, i].set_xlabel("mesh order")
-            ax[0, i].set_ylabel("DTE amplitude [µm]")
-            ax[0, i].set_title(f"{m}: DTE order spectrum")
-            ax[0, i].grid(alpha=0.3)
-        return _save(fig, plt, path)
-
-
-def _pyplot():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
-
-
-def _save(fig, plt, path):
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+            w = 0.6 / (N * len(ms))
+            ax.bar(k / N + (j - (len(ms) - 1) / 2) * w, 2e6 * np.abs(c[k]), width=w, label=m)
+        ax.set_yscale("log")
+        ax.set_xlabel("mesh order")
+        ax.set_ylabel("DTE amplitude [µm]")
+        ax.set_title("DTE order spectrum")
+        ax.legend()
+        ax.grid(alpha=0.3)
+        return ax
 
 
 # ----------------------------------------------------------------------------- solving
 def integration_failure(exc, where: str, backend: str) -> DTEFailed:
     """A :class:`DTEFailed` from an ``IntegrationFailed`` with the operating point and the
-    command-line remedies."""
+    remedies (named as the arguments of :func:`dte` / :func:`gearsim.analyses.runup.runup`)."""
     traj = getattr(exc, "trajectory", None)
     why = (traj.message if traj is not None and traj.message else str(exc)).rstrip(". ")
     t = getattr(exc, "t", None)
@@ -286,19 +371,12 @@ def integration_failure(exc, where: str, backend: str) -> DTEFailed:
     at = f" at t = {t:.6g} s" if t is not None else ""
     step = f", step {h:.3g} s" if h is not None and np.isfinite(h) else ""
     if backend == "newmark":
-        tip = ("a smaller step (--steps-per-period), more damping (--damping), or "
-               "--backend cvode")
+        tip = "a smaller step (more steps_per_period), more damping, or backend='cvode'"
     else:
-        tip = ("--backend newmark (fixed step, damps unresolved high modes), a smaller "
-               "--max-step, --max-frequency to drop modes far above the excitation, or more "
-               "damping (--damping)")
+        tip = ("backend='newmark' (fixed step, damps unresolved high modes), a smaller "
+               "max_step, a max_frequency that drops modes far above the excitation, or more "
+               "damping")
     return DTEFailed(f"{where}: {backend}{at}{step} failed: {why}. Try {tip}", traj)
-
-
-def _progress_bar(total, desc, unit):
-    from tqdm import tqdm
-    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, disable=None, leave=False,
-                dynamic_ncols=True)
 
 
 #: From this many modal coordinates cvode uses its Schur-complement Krylov solver by default
@@ -317,32 +395,49 @@ def _backend_options(backend, options, steps_per_period, n=0):
     return opts
 
 
-def run_dte(case_or_model, speed: float | None = None, torque: float | None = None, *,
-            backend: str = "auto", nonlinear: bool = False, rotation_terms: bool = False,
-            harmonics: int = 10, tol: float | None = None, max_periods: int = 2000,
-            rtol: float = 1e-8, max_step: float | None = None,
-            steps_per_period: int | None = 512, samples: int = 32,
-            output_samples: int | None = None, damping: float | None = None,
-            max_frequency: float | None = None, options: dict | None = None,
-            progress: bool = True, system: GearSystem | None = None) -> DTEResult:
-    """Steady-state DTE, mesh and bearing forces at one speed and torque.
+def check_model_options(samples, rtol) -> None:
+    """The options shared by :func:`dte` and the run-up: ``samples`` (of ``K``, ``F`` per
+    fastest mesh cycle) and ``rtol`` (adaptive integrators)."""
+    if not (isinstance(samples, (int, np.integer)) and samples >= 4):
+        raise CaseError(f"samples = {samples!r}: an integer >= 4")
+    if not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and 1e-14 <= rtol < 1e-2):
+        raise CaseError(f"rtol = {rtol!r}: must be in [1e-14, 1e-2)")
+
+
+def dte(model, speed=None, torque=None, *, damping=None, nonlinear: bool = False,
+        rotation_terms: bool = False, backend: str = "auto", max_frequency=None,
+        samples: int = 32, harmonics: int = 10, tol: float | None = None,
+        max_periods: int = 2000, rtol: float = 1e-8, max_step=None,
+        steps_per_period: int | None = None, output_samples: int | None = None,
+        options: dict | None = None, progress=None) -> DTEResult:
+    """Steady-state DTE, mesh and bearing forces at one speed and torque (Vinayak & Singh
+    1998, §3.3: the LTV / NLTV model of eqs. 12, 17, 23, 35 on its elastic modes, integrated to
+    its periodic steady state).
 
     Parameters
     ----------
-    case_or_model : Case or LTIModel
-    speed : float, optional
-        Input speed [rad/s] (default ``[operating] speed``).
-    torque : float, optional
-        Input torque [N m] (default ``[operating] torque``).
-    backend : {"auto", "cvode", "scipy", "newmark"}
-        :func:`solvers.ode.integrate` backend.
+    model : gearsim.Model
+    speed : str, pint.Quantity or float, optional
+        Input speed (``"3000 rpm"``; a float is rad/s; default ``[operating] speed``).
+    torque : str, pint.Quantity or float, optional
+        Input torque (``"100 N*m"``; a float is N m; default ``[operating] torque``).
+    damping : float, optional
+        Modal damping ratio on every elastic mode; replaces ``[damping] modal_ratio``
+        (:meth:`gearsim.Model.with_damping`).
     nonlinear : bool
         NLTV: contact springs with backlash (contact loss, back contact).
     rotation_terms : bool
         Rotating flexible bodies (``include "rotation"``, eq. 16); refused with nonlinear
-        springs on flexible bodies (:func:`build_periodic_system`).
+        springs on flexible bodies.
+    backend : {"auto", "cvode", "scipy", "newmark"}
+        :func:`solvers.ode.integrate` backend.
+    max_frequency : str, pint.Quantity or float, optional
+        Keep only the modes below this frequency (a float is Hz; faster, see
+        :mod:`gearsim.assembly.reduction`).
+    samples : int
+        Samples of ``K``, ``F`` per cycle of the fastest mesh.
     harmonics : int
-        Mesh orders kept in the spectrum.
+        Mesh orders kept in the spectrum (``order_amplitude``).
     tol : float, optional
         Relative change of the Poincare section accepted as periodic (about 10 ``rtol`` or
         more; default 1e-7, 1e-6 for the nonlinear model, whose event restarts add noise).
@@ -350,25 +445,20 @@ def run_dte(case_or_model, speed: float | None = None, torque: float | None = No
         Base periods to try before giving up.
     rtol : float
         Tolerance of the adaptive backends.
-    max_step : float, optional
-        Largest step of the integrator [s].
+    max_step : str, pint.Quantity or float, optional
+        Largest step of the integrator (a float is s).
     steps_per_period : int, optional
-        newmark: steps per base period (its error falls as ``(omega h)^2``).
-    samples : int
-        Samples of ``K``, ``F`` per cycle of the fastest mesh.
+        newmark: steps per base period (default 512; its error falls as ``(omega h)^2``).
     output_samples : int, optional
         Samples of the response per base period (default ``max(2 n_tau, 8 harmonics N_max)``).
-    damping : float, optional
-        Modal damping ratio on every elastic mode, added to the case's damping.
-    max_frequency : float, optional
-        Keep only the modes below this frequency [Hz] (faster; see
-        :mod:`gearsim.assembly.reduction`).
     options : dict, optional
         Backend options (:func:`solvers.ode.integrate`).
-    progress : bool
-        Progress bar on stderr (only when it is a terminal).
-    system : GearSystem, optional
-        A prepared system (then the model options above are not used).
+    progress : bool, optional
+        Progress bar on stderr (None: when stderr is a terminal).
+
+    Returns
+    -------
+    DTEResult
 
     Raises
     ------
@@ -377,30 +467,58 @@ def run_dte(case_or_model, speed: float | None = None, torque: float | None = No
     DTEFailed
         Integration failed or no steady state (speed, time, step, why, what to try).
     """
+    model = model.with_damping(damping)
+    speed = as_si(speed, "speed", "speed", positive=True)
+    torque = as_si(torque, "torque", "torque")
+    if speed is None and model.case.operating.speed is None:
+        raise CaseError("speed: not given and the case has no [operating] speed")
+    return dte_of_lti(model.lti, speed, torque, nonlinear=nonlinear,
+                      rotation_terms=rotation_terms, backend=backend,
+                      max_frequency=max_frequency, samples=samples, harmonics=harmonics,
+                      tol=tol, max_periods=max_periods, rtol=rtol, max_step=max_step,
+                      steps_per_period=steps_per_period, output_samples=output_samples,
+                      options=options, progress=progress, case_text=model.text)
+
+
+def dte_of_lti(lti, speed: float | None, torque: float | None, *, nonlinear: bool = False,
+               rotation_terms: bool = False, max_frequency=None, samples: int = 32,
+               rtol: float = 1e-8, case_text: str = "", **solver) -> DTEResult:
+    """:func:`dte` on an assembled :class:`~gearsim.assembly.lti.LTIModel` (its case's
+    damping as it is; speed, torque in SI): builds the reduced system
+    (:func:`gearsim.assembly.reduction.gear_system`) and solves it (:func:`solve_dte`)."""
+    check_model_options(samples, rtol)
+    max_frequency = as_si(max_frequency, "frequency", "max_frequency", positive=True)
+    gs = gear_system(lti, speed, torque, nonlinear=nonlinear, rotation_terms=rotation_terms,
+                     samples=samples, max_frequency=max_frequency)
+    return solve_dte(gs, rtol=rtol, case_text=case_text, **solver)
+
+
+def solve_dte(gs: GearSystem, *, backend: str = "auto", harmonics: int = 10,
+              tol: float | None = None, max_periods: int = 2000, rtol: float = 1e-8,
+              max_step=None, steps_per_period: int | None = None,
+              output_samples: int | None = None, options: dict | None = None, progress=None,
+              case_text: str = "") -> DTEResult:
+    """The periodic steady state of a prepared reduced system (the solver options of
+    :func:`dte`; ``case_text`` is recorded in the result)."""
     from solvers.ode import compile_system, resolve_backend
     from solvers.ode.trajectory import IntegrationFailed
     from solvers.steady_state import SteadyStateNotReached, steady_state
 
-    if speed is not None and not (math.isfinite(speed) and speed > 0):
-        raise CaseError(f"speed = {speed!r} rad/s: must be a positive input speed")
     if not (isinstance(harmonics, (int, np.integer)) and harmonics >= 1):
         raise CaseError(f"harmonics = {harmonics!r}: an integer >= 1")
     if tol is None:
-        tol = 1e-6 if (nonlinear or (system is not None and system.nonlinear)) else 1e-7
+        tol = 1e-6 if gs.nonlinear else 1e-7
     if not (math.isfinite(tol) and 0 < tol < 1):
         raise CaseError(f"tol = {tol!r}: must be in (0, 1)")
     if not (isinstance(max_periods, (int, np.integer)) and max_periods >= 2):
         raise CaseError(f"max_periods = {max_periods!r}: an integer >= 2")
-    gs = system if system is not None else gear_system(
-        case_or_model, speed, torque, nonlinear=nonlinear, rotation_terms=rotation_terms,
-        samples=samples, damping=damping, max_frequency=max_frequency)
+    max_step = as_si(max_step, "time", "max_step", positive=True)
     if not has_damping(gs):
-        raise CaseError("the model has no damping, so no steady state: give --damping ZETA "
-                        "(modal ratio, e.g. 0.05), [damping] modal_ratio or meshes[].damping_ratio")
+        raise CaseError(NO_DAMPING)
     try:
         name = resolve_backend(backend)
     except ValueError as exc:
-        raise CaseError(f"--backend = {backend}: one of auto, cvode, scipy, newmark") from exc
+        raise CaseError(f"backend = {backend!r}: one of auto, cvode, scipy, newmark") from exc
     sysr = gs.system
     n_tau = sysr.K_samples.shape[0]
     N = max(gs.mesh_harmonics.values()) if gs.mesh_harmonics else 1
@@ -408,19 +526,18 @@ def run_dte(case_or_model, speed: float | None = None, torque: float | None = No
     if S < 2 * harmonics * N + 1:
         raise CaseError(f"output_samples = {S}: need at least {2 * harmonics * N + 1} for "
                         f"{harmonics} mesh orders")
-    opts = _backend_options(name, options, steps_per_period, gs.system.n)
+    opts = _backend_options(name, options, 512 if steps_per_period is None else
+                            steps_per_period, gs.system.n)
     rpm = gs.speed * RPM
     where = f"dte at {rpm:.6g} rpm, {gs.torque:.4g} N m"
     cs = compile_system(sysr)
     T = sysr.period
-    bar = _progress_bar(max_periods, f"{rpm:.5g} rpm steady state", "period") if progress \
-        else None
     kw = {"rtol": rtol, "options": opts}
     if max_step is not None:
-        if not (math.isfinite(max_step) and max_step > 0):
-            raise CaseError(f"max_step = {max_step!r}: a positive time [s]")
         kw["max_step"] = max_step
-    if bar is not None:
+    bar = progress_bar(max_periods, f"{rpm:.5g} rpm steady state", "period", enabled=progress,
+                       leave=False)
+    if not bar.disable:
         def tick(t):
             bar.n = min(int(t / T), max_periods)
             bar.refresh()
@@ -431,22 +548,48 @@ def run_dte(case_or_model, speed: float | None = None, torque: float | None = No
     except IntegrationFailed as exc:
         raise integration_failure(exc, where, name) from None
     except SteadyStateNotReached as exc:
-        raise DTEFailed(f"{where}: {exc}".rstrip(".") + "; try more damping (--damping), "
-                        "--max-periods, or --nonlinear off/on") from None
+        raise DTEFailed(f"{where}: {exc}".rstrip(".") + "; try more damping, more "
+                        "max_periods, or the other model (nonlinear on/off)") from None
     finally:
-        if bar is not None:
-            bar.close()
+        bar.close()
     wall = time.perf_counter() - start
-    return _result(gs, ss, name, S, harmonics, wall, rotation_terms,
+    return _result(gs, ss, name, S, harmonics, wall, case_text,
                    {"tol": tol, "rtol": rtol, "max_step": max_step, "options": opts,
                     "samples": gs.info["samples"], "output_samples": S,
-                    "damping": gs.damping, "max_frequency": gs.info["max_frequency"],
+                    "damping": gs.model.case.modal_damping_ratio,
+                    "max_frequency": gs.info["max_frequency"],
                     "n_modes": gs.info["n_modes"], "n_modes_all": gs.info["n_modes_all"],
                     "truncation_error": gs.truncation_error,
                     "truncation_error_fluctuation": gs.truncation_error_fluctuation,
                     "output_torque_N_m": gs.output_torque,
                     "output_torque_nominal_N_m": gs.output_torque_nominal,
                     "unbalanced_load": gs.unbalanced_load})
+
+
+def run_dte(case_or_model, speed: float | None = None, torque: float | None = None, *,
+            damping: float | None = None, system: GearSystem | None = None, **kw) -> DTEResult:
+    """Lower-level :func:`dte` for code that holds a ``Case`` or ``LTIModel`` (or a prepared
+    ``system``) instead of a :class:`gearsim.Model`; ``damping`` has the one meaning (it
+    replaces ``[damping] modal_ratio``). Speed and torque in SI."""
+    if system is not None:
+        kw.pop("nonlinear", None), kw.pop("rotation_terms", None)
+        kw.pop("samples", None), kw.pop("max_frequency", None)
+        return solve_dte(system, **kw)
+    import dataclasses
+    import os
+
+    from gearsim.assembly.lti import build_lti_model
+    case = getattr(case_or_model, "case", case_or_model)
+    lti = case_or_model if case is not case_or_model else None
+    if damping is not None and damping != case.modal_damping_ratio:
+        case, lti = dataclasses.replace(case, modal_damping_ratio=float(damping)), None
+    src = getattr(case, "source", None)
+    text = ""
+    if src and os.path.isfile(src):
+        with open(src, encoding="utf-8") as fh:
+            text = fh.read()
+    return dte_of_lti(lti if lti is not None else build_lti_model(case), speed, torque,
+                      case_text=text, **kw)
 
 
 def static_mesh_force(gs: GearSystem) -> dict:
@@ -467,7 +610,7 @@ def static_mesh_force(gs: GearSystem) -> dict:
     return {m: float(gs.mesh_force(m, tau, q, np.zeros_like(q)).mean()) for m in gs.meshes}
 
 
-def _result(gs, ss, backend, S, harmonics, wall, rotation_terms, settings) -> DTEResult:
+def _result(gs, ss, backend, S, harmonics, wall, case_text, settings) -> DTEResult:
     case = gs.model.case
     t = ss.t - ss.t[0]
     tau = 2 * np.pi * np.arange(t.size) / S
@@ -496,28 +639,14 @@ def _result(gs, ss, backend, S, harmonics, wall, rotation_terms, settings) -> DT
             raise DTEFailed(f"dte at {gs.speed * RPM:.6g} rpm: the steady state contains "
                             "non-finite values (an unstable or unresolved response); try "
                             "another backend or a smaller step")
-    text = case_text(case)
     return DTEResult(case_name=case.name or "", speed=gs.speed, torque=gs.torque,
                      backend=ss.backend, nonlinear=gs.nonlinear,
-                     rotation_terms=bool(rotation_terms), tau=tau, t=t, period=sysr.period,
-                     dte=dte, mesh_force=force, bearing_force=bearing, bearing_labels=labels,
-                     spectrum=spec, mesh_harmonics=dict(gs.mesh_harmonics),
-                     static_mesh_force=ws, contact_loss_fraction=loss,
-                     back_contact_fraction=back, n_periods=int(ss.n_periods),
-                     error=float(ss.error), closure=float(ss.closure),
-                     history=np.asarray(ss.history), wall_time=wall, settings=settings,
-                     case_toml=text, x=ss.x, v=ss.v)
-
-
-def case_text(case) -> str:
-    """The case's TOML text (its file, else the parsed tables written back)."""
-    import os
-    src = getattr(case, "source", None)
-    if src and os.path.isfile(src):
-        with open(src) as fh:
-            return fh.read()
-    from gearsim.case.tomlwrite import dumps
-    try:
-        return dumps(case.raw)
-    except Exception:     # a case built in code without its tables: nothing to record
-        return ""
+                     rotation_terms="rotation" in gs.info["include"], tau=tau, t=t,
+                     period=sysr.period, dte=dte, mesh_force=force, bearing_force=bearing,
+                     bearing_labels=labels, spectrum=spec,
+                     mesh_harmonics=dict(gs.mesh_harmonics), static_mesh_force=ws,
+                     contact_loss_fraction=loss, back_contact_fraction=back,
+                     n_periods=int(ss.n_periods), error=float(ss.error),
+                     closure=float(ss.closure), history=np.asarray(ss.history), wall_time=wall,
+                     settings=settings, case_toml=case_text, x=ss.x, v=ss.v,
+                     harmonics=int(harmonics))
