@@ -17,9 +17,10 @@ import os
 import numpy as np
 import pytest
 
-from gearsim.case.loader import load_case, loads_case
+import gearsim
+from gearsim.case.loader import load_case
 from gearsim.cli import main
-from gearsim.analyses.dte import DTEFailed, run_dte
+from gearsim.analyses.dte import DTEFailed, DTEResult, solve_dte
 from gearsim.assembly.reduction import _mesh_rows, gear_system
 from gearsim.errors import CaseError
 from gearsim.assembly.lti import build_lti_model
@@ -44,14 +45,14 @@ def dte_harmonics(result, mesh, H):
 def iii():
     """Assembly III LTV at 3000 rpm, 100 N m, 10 % modal damping, modes below 10 kHz (29 of
     91: keeps the runs short; every comparison below uses this same system)."""
-    model = build_lti_model(load_case(ASSEMBLY_III))
-    return gear_system(model, 3000 / RPM, 100.0, damping=0.1, max_frequency=1e4)
+    model = gearsim.load(ASSEMBLY_III).with_damping(0.1)
+    return gear_system(model.lti, 3000 / RPM, 100.0, max_frequency=1e4)
 
 
 @pytest.fixture(scope="module")
 def iii_cvode(iii):
     need_cvode()
-    return run_dte(None, system=iii, backend="cvode", rtol=1e-8, tol=1e-7, output_samples=128,
+    return solve_dte(iii, backend="cvode", rtol=1e-8, tol=1e-7, output_samples=128,
                    progress=False)
 
 
@@ -93,10 +94,10 @@ def test_backends_agree_on_assembly_III(iii, iii_cvode):
     period: its period error (omega h)^2 / 12 is 1.3e-5 at the mesh frequency and 3e-4 at the
     fifth order, so 5e-4 of the fundamental (measured up to 2.9e-5, at order 1)."""
     ref = iii_cvode
-    sc = run_dte(None, system=iii, backend="scipy", rtol=1e-8, tol=1e-7, output_samples=128,
-                 progress=False)
-    nm = run_dte(None, system=iii, backend="newmark", steps_per_period=512, tol=1e-7,
-                 output_samples=128, progress=False)
+    sc = solve_dte(iii, backend="scipy", rtol=1e-8, tol=1e-7, output_samples=128,
+                   progress=False)
+    nm = solve_dte(iii, backend="newmark", steps_per_period=512, tol=1e-7,
+                   output_samples=128, progress=False)
     Y = dte_harmonics(ref, "mesh1", 5)
     y1 = abs(Y[1])
     assert ref.summary("mesh1")["dynamic_factor"] > 1.2          # a dynamic operating point
@@ -139,8 +140,8 @@ def test_quasi_static_limit_is_the_loaded_static_te():
     the point value: samples 3 and 14). The dynamic factor is within the same bound of 1."""
     model = build_lti_model(load_case(ASSEMBLY_III))
     speed, zeta, n = 3 / RPM, 0.02, 17
-    gs = gear_system(model, speed, 100.0, damping=zeta, samples=n)
-    r = run_dte(None, system=gs, backend="newmark", steps_per_period=2048, tol=1e-8,
+    gs = gear_system(gearsim.load(ASSEMBLY_III).with_damping(zeta).lti, speed, 100.0, samples=n)
+    r = solve_dte(gs, backend="newmark", steps_per_period=2048, tol=1e-8,
                 output_samples=n, harmonics=7, progress=False)
     y = r.dte["mesh1"]
     yq = gs.quasi_static() @ gs.system.outputs["dte:mesh1"][0]
@@ -166,15 +167,14 @@ def test_rigid_pair_dynamic_factor_is_one_at_quasi_static_speed():
     35.24 mm (1e-9). At 6 rpm (mesh 2.5 Hz, highest stiffness harmonic 15 against the lowest mode
     1767 Hz: r = 0.021) with 5 % damping the dynamic factor is 1 within 2 (2 zeta r + r^2) =
     5e-3 (newmark, 512 steps per period)."""
-    model = build_lti_model(load_case(SPUR))
     speed = 6 / RPM
-    gs = gear_system(model, speed, 150.0, damping=0.05)
+    gs = gear_system(gearsim.load(SPUR).with_damping(0.05).lti, speed, 150.0)
     rb = 3e-3 * 25 * math.cos(math.radians(20)) / 2
     q = gs.quasi_static()
     n_tau = q.shape[0]
     tau = 2 * np.pi * np.arange(n_tau) / n_tau
     np.testing.assert_allclose(gs.mesh_force("mesh1", tau, q, 0 * q), 150.0 / rb, rtol=1e-9)
-    r = run_dte(None, system=gs, backend="newmark", tol=1e-8, progress=False)
+    r = solve_dte(gs, backend="newmark", tol=1e-8, progress=False)
     s = r.summary("mesh1")
     assert s["static_mesh_force"] == pytest.approx(150.0 / rb, rel=1e-9)
     rr = 15 * 2.5 / gs.frequencies_hz[0]
@@ -195,10 +195,10 @@ def test_nonlinear_contact_loss_at_light_load_only():
     c_d <K_m>) within 2.5 % of the DTE peak-to-peak: the springs interpolate k(tau) linearly
     between the 32 samples, the linear model trigonometrically, which differ by O(1/n) around
     the one/two-pair jumps (measured 1.4 %; 0.6 % with 64 samples)."""
-    model = build_lti_model(load_case(SPUR))
+    model = gearsim.load(SPUR).with_damping(0.05)
     speed = 18000 / RPM
-    light = gear_system(model, speed, 20.0, nonlinear=True, damping=0.05)
-    r = run_dte(None, system=light, backend="newmark", steps_per_period=1024, tol=1e-7,
+    light = gear_system(model.lti, speed, 20.0, nonlinear=True)
+    r = solve_dte(light, backend="newmark", steps_per_period=1024, tol=1e-7,
                 output_samples=256, progress=False)
     s = r.summary("mesh1")
     assert 0.02 < s["contact_loss_fraction"] < 0.5 and s["back_contact_fraction"] == 0.0
@@ -207,19 +207,19 @@ def test_nonlinear_contact_loss_at_light_load_only():
     X = hb.coefficients() @ light.system.outputs["dte:mesh1"][0]
     Y = dte_harmonics(r, "mesh1", 3)
     assert np.abs(Y - X[:4]).max() <= 2e-3 * abs(X[1])
-    heavy = gear_system(model, speed, 150.0, nonlinear=True, damping=0.05)
-    rh = run_dte(None, system=heavy, backend="newmark", steps_per_period=512, tol=1e-7,
+    heavy = gear_system(model.lti, speed, 150.0, nonlinear=True)
+    rh = solve_dte(heavy, backend="newmark", steps_per_period=512, tol=1e-7,
                  progress=False)
     sh = rh.summary("mesh1")
     assert sh["contact_loss_fraction"] == 0.0 and sh["back_contact_fraction"] == 0.0
     # NLTV = LTV where no contact is lost; the case's mesh damping is replaced by modal
     # damping because the springs carry c_d k(tau) and the LTV mesh the constant c_d <K_m>
     text = open(SPUR).read().replace("damping_ratio = 0.05\n", "")
-    undamped = build_lti_model(loads_case(text))
-    nl = run_dte(undamped, speed, 150.0, nonlinear=True, backend="newmark",
-                 steps_per_period=512, tol=1e-7, damping=0.08, progress=False)
-    lin = run_dte(undamped, speed, 150.0, backend="newmark", steps_per_period=512, tol=1e-7,
-                  damping=0.08, progress=False)
+    undamped = gearsim.load(text)
+    nl = undamped.dte(speed, 150.0, nonlinear=True, backend="newmark",
+                      steps_per_period=512, tol=1e-7, damping=0.08, progress=False)
+    lin = undamped.dte(speed, 150.0, backend="newmark", steps_per_period=512, tol=1e-7,
+                       damping=0.08, progress=False)
     assert nl.summary("mesh1")["contact_loss_fraction"] == 0.0
     d = np.abs(nl.dte["mesh1"] - lin.dte["mesh1"]).max()
     assert d <= 0.025 * np.ptp(lin.dte["mesh1"])
@@ -229,52 +229,55 @@ def test_nonlinear_contact_loss_at_light_load_only():
 def test_rotation_terms_vanish_for_rigid_gears_and_are_refused_where_unsupported():
     """--rotation-terms on rigid gears: the pseudo-forces Q* of eq. 16 vanish, so the steady
     state equals the one without them (1e-12 of the DTE). With nonlinear springs on flexible
-    bodies build_periodic_system refuses, and so does run_dte (one-line CaseError)."""
-    model = build_lti_model(load_case(SPUR))
+    bodies build_periodic_system refuses, and so does Model.dte (one-line CaseError)."""
+    model = gearsim.load(SPUR)
     kw = dict(backend="newmark", steps_per_period=128, tol=1e-7, damping=0.1, progress=False)
-    a = run_dte(model, 9000 / RPM, 150.0, rotation_terms=True, **kw)
-    b = run_dte(model, 9000 / RPM, 150.0, **kw)
+    a = model.dte(9000 / RPM, 150.0, rotation_terms=True, **kw)
+    b = model.dte("9000 rpm", "150 N*m", **kw)
     assert a.rotation_terms and not b.rotation_terms
     np.testing.assert_allclose(a.dte["mesh1"], b.dte["mesh1"], rtol=0,
                                atol=1e-12 * np.abs(b.dte["mesh1"]).max())
     with pytest.raises(CaseError, match="rotation") as info:
-        run_dte(load_case(ASSEMBLY_III), nonlinear=True, rotation_terms=True, damping=0.1)
+        gearsim.load(ASSEMBLY_III).dte(nonlinear=True, rotation_terms=True, damping=0.1)
     assert "\n" not in str(info.value)
 
 
 def test_failures_say_where_and_what_to_try():
-    """No damping (assembly III has none): a one-line CaseError naming --damping. A system
+    """No damping (assembly III has none): a one-line CaseError naming the damping argument
+    (no CLI flag). A system
     that grows without bound (negative modal damping) stops cvode at its blow-up guard:
-    DTEFailed names the speed, the time and step, and suggests --backend newmark and
-    --max-step; newmark's failure suggests a smaller step. A steady state not reached within
+    DTEFailed names the speed, the time and step, and suggests backend='newmark' and
+    max_step; newmark's failure suggests a smaller step. A steady state not reached within
     max_periods says so with the speed."""
-    with pytest.raises(CaseError, match="--damping") as info:
-        run_dte(load_case(ASSEMBLY_III), progress=False)
-    assert "\n" not in str(info.value)
-    model = build_lti_model(load_case(SPUR))
-    gs = gear_system(model, 9000 / RPM, 150.0, damping=0.05)
+    with pytest.raises(CaseError, match="give damping") as info:
+        gearsim.load(ASSEMBLY_III).dte(progress=False)
+    assert "\n" not in str(info.value) and "--" not in str(info.value)
+    model = gearsim.load(SPUR)
+    gs = gear_system(model.with_damping(0.05).lti, 9000 / RPM, 150.0)
     gs.system.C = -gs.system.C - np.diag(2 * 0.3 * 2 * np.pi * gs.frequencies_hz)
     from solvers.ode import cvode_available
     if cvode_available()[0]:
         with pytest.raises(DTEFailed) as info:
-            run_dte(None, system=gs, backend="cvode", progress=False)
+            solve_dte(gs, backend="cvode", progress=False)
         msg = str(info.value)
         assert "9000 rpm" in msg and "t = " in msg and "step" in msg
-        assert "--backend newmark" in msg and "--max-step" in msg and "\n" not in msg
+        assert "backend='newmark'" in msg and "max_step" in msg and "\n" not in msg
+        assert "--" not in msg
         assert info.value.trajectory is not None and info.value.trajectory.t.size > 0
-    with pytest.raises(DTEFailed, match=r"9000 rpm.*newmark.*steps-per-period"):
-        run_dte(None, system=gs, backend="newmark", progress=False)
-    ok = gear_system(model, 9000 / RPM, 150.0, damping=0.001)
+    with pytest.raises(DTEFailed, match=r"9000 rpm.*newmark.*steps_per_period"):
+        solve_dte(gs, backend="newmark", progress=False)
+    ok = gear_system(model.with_damping(0.001).lti, 9000 / RPM, 150.0)
     with pytest.raises(DTEFailed, match=r"9000 rpm.*max_periods = 3"):
-        run_dte(None, system=ok, backend="newmark", max_periods=3, steps_per_period=64,
+        solve_dte(ok, backend="newmark", max_periods=3, steps_per_period=64,
                 progress=False)
 
 
 def test_cli_json_results_file_and_bad_speed(tmp_path, capsys):
     """gearsim dte --json: the figures parse (one mesh, 10 orders, DTE in um = 1e6 m) and agree
     with the results file, which load_result reads back (DTE trace and complex spectrum); the
-    plots are written. A bad --speed, a bad --torque and an unknown backend each give one line
-    and exit 2."""
+    plots are written. The CLI gives exactly the numbers of Model.dte with the same arguments,
+    and gearsim.open_result gives the DTEResult back. A bad --speed, --torque or --damping and an unknown backend each give one
+    line (naming the flag) and exit 2."""
     out = tmp_path / "run"
     assert main(["dte", SPUR, "--speed", "9000rpm", "--torque", "150Nm", "--damping", "0.05",
                  "--backend", "newmark", "--steps-per-period", "128", "--out", str(out),
@@ -291,9 +294,16 @@ def test_cli_json_results_file_and_bad_speed(tmp_path, capsys):
     assert np.iscomplexobj(spec)
     assert 2 * abs(spec[1]) * 1e6 == pytest.approx(m["order_amplitudes_um"][0])
     assert all(os.path.isfile(d["files"][k]) for k in ("trace_plot", "spectrum_plot"))
-    for args, text in ((["--speed", "3000 m"], "--speed = 3000 m has the wrong unit"),
-                       (["--speed=-5rpm"], "--speed = -5rpm: must be positive"),
-                       (["--torque", "abc"], "--torque = abc cannot read")):
+    api = gearsim.load(SPUR).dte("9000rpm", "150Nm", damping=0.05, backend="newmark",
+                                 steps_per_period=128)
+    assert api.to_dict()["meshes"] == d["meshes"] and api.n_periods == d["n_periods"]
+    back = gearsim.open_result(d["files"]["result"])
+    assert isinstance(back, DTEResult) and back.summary() == api.summary()
+    np.testing.assert_array_equal(back.spectrum["mesh1"], api.spectrum["mesh1"])
+    for args, text in ((["--speed", "3000 m"], "--speed = '3000 m' has the wrong unit"),
+                       (["--speed=-5rpm"], "--speed = '-5rpm': must be positive"),
+                       (["--torque", "abc"], "--torque = 'abc' cannot read"),
+                       (["--damping", "1.5"], "--damping = 1.5: a modal damping ratio")):
         assert main(["dte", SPUR, *args, "--out", str(out)]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and text in err[0]

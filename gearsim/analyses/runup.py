@@ -1,24 +1,28 @@
 """Transient run-up (or run-down) of the LTV / NLTV gear model with DTE order tracks.
 
 The input speed changes linearly from ``Omega_0`` to ``Omega_1`` over ``duration``; the
-coefficients of the periodic system (:mod:`gearsim.assembly.reduction`) are taken at the mesh phase
-``tau(t) = int omega(t) dt = omega_0 t + alpha t^2 / 2`` (``omega = Omega / T_b``, ``T_b`` the
-base period in input revolutions, ``alpha = (omega_1 - omega_0) / duration``), which is
-:meth:`solvers.ode.Phase.linear_sweep` with its closed-form inverse ``t(tau)``.
+coefficients of the periodic system (:mod:`gearsim.assembly.reduction`; Vinayak & Singh 1998,
+eqs. 12, 17, 23, 35) are taken at the mesh phase ``tau(t) = int omega(t) dt = omega_0 t +
+alpha t^2 / 2`` (``omega = Omega / T_b``, ``T_b`` the base period in input revolutions,
+``alpha = (omega_1 - omega_0) / duration``), which is :meth:`solvers.ode.Phase.linear_sweep`
+with its closed-form inverse ``t(tau)``.
 
 Order tracking by synchronous resampling in the mesh angle: the response is sampled at uniform
-steps of ``tau`` (``samples`` per base period, i.e. per mesh cycle for one mesh), cut into
-blocks of ``block_periods`` base periods, and each block is Fourier analysed in ``tau``; the
-base harmonic ``j / P`` (block of ``P`` periods) is mesh order ``j / (P N_m)``. Mesh orders
+steps of ``tau`` (``samples_per_period`` per base period, i.e. per mesh cycle for one mesh), cut
+into blocks of ``block_periods`` base periods, and each block is Fourier analysed in ``tau``;
+the base harmonic ``j / P`` (block of ``P`` periods) is mesh order ``j / (P N_m)``. Mesh orders
 ``1..orders`` form the tracks (one-sided amplitude ``2 |Y|`` and phase against the block's
 speed, taken at its middle phase); the whole order spectrum of every block is the waterfall.
 For a slow sweep a track follows the steady-state amplitude with a lag of about the group delay
 of the response (``|dA/dOmega| dOmega/dt tau_g``).
 
-The run starts from the steady state at ``Omega_0`` (or the static state), integrates chunk by
-chunk and, with ``checkpoint``, writes the state and the tracks after every chunk (atomically);
-``resume=True`` continues from the last chunk and gives the same result as an uninterrupted
-run. Ctrl-C raises :class:`RunupInterrupted` carrying the result up to the last complete block.
+The run starts from the steady state at ``Omega_0`` (or the static state) and integrates chunk
+by chunk. With ``out`` every finished chunk (its blocks and the state at its end) is stored at
+once as one part of the sweep engine's checkpoint store (:class:`gearsim.jobs.store.PartStore`
+in ``out + ".parts"``, keyed by the chunk index; the definition hash covers the case text and
+every setting); ``resume=True`` continues from the last stored chunk and gives the result of an
+uninterrupted run bit for bit; the finished result is written to ``out``. Ctrl-C raises
+:class:`RunupInterrupted` carrying the result up to the last complete chunk.
 """
 
 from __future__ import annotations
@@ -27,15 +31,25 @@ import hashlib
 import json
 import math
 import os
+import shutil
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from gearsim.analyses.dte import (RPM, DTEFailed, _backend_options, _progress_bar, _pyplot, _save,
-                         case_text, integration_failure)
+from gearsim.analyses.dte import (NO_DAMPING, RPM, DTEFailed, _backend_options,
+                                  check_model_options, integration_failure)
 from gearsim.assembly.reduction import GearSystem, gear_system, has_damping
+from gearsim.case.units import as_si
 from gearsim.errors import CaseError
+from gearsim.jobs.engine import definition_hash, parts_folder
+from gearsim.jobs.point import short_hash
+from gearsim.jobs.progress import progress_bar
+from gearsim.jobs.store import PartStore, PointRecord
+from gearsim.results.base import Result, new_axes
+
+#: Format of the run-up checkpoint definition (``sweep.json`` of the parts folder).
+FORMAT = "gearsim-runup-1"
 
 
 class RunupInterrupted(KeyboardInterrupt):
@@ -78,8 +92,8 @@ class LinearSweepPhase:
         return Phase(lambda t: self.tau(t), lambda t: float(self.omega(t)))
 
 
-@dataclass
-class RunupResult:
+@dataclass(repr=False)
+class RunupResult(Result):
     """Order tracks and waterfall of a run-up (see the module docstring).
 
     Attributes
@@ -97,6 +111,8 @@ class RunupResult:
     status : str
         ``"complete"`` or ``"interrupted"``.
     """
+
+    kind = "runup"
 
     case_name: str
     speed_from: float
@@ -118,6 +134,7 @@ class RunupResult:
     wall_time: float = 0.0
     settings: dict = field(default_factory=dict)
     case_toml: str = ""
+    definition_hash: str = ""
 
     @property
     def meshes(self) -> list:
@@ -128,7 +145,23 @@ class RunupResult:
         k = list(self.orders).index(order)
         return 2.0 * np.abs(self.tracks[mesh][:, k])
 
+    def summary(self) -> dict:
+        """Status, blocks, and per mesh and order the peak amplitude [m] and its speed."""
+        out = {"case": self.case_name, "speed_from_rad_s": float(self.speed_from),
+               "speed_to_rad_s": float(self.speed_to), "duration_s": float(self.duration),
+               "torque_N_m": float(self.torque), "status": self.status,
+               "blocks": int(self.speed.size), "blocks_total": int(self.n_blocks_total)}
+        for m in self.meshes:
+            for o in self.orders:
+                a = self.amplitude(m, int(o))
+                if a.size:
+                    i = int(np.argmax(a))
+                    out[f"{m}.order{int(o)}_peak_m"] = float(a[i])
+                    out[f"{m}.order{int(o)}_peak_speed_rad_s"] = float(self.speed[i])
+        return out
+
     def to_dict(self) -> dict:
+        """The tracks as plain JSON types (speeds also in rpm, DTE in um)."""
         out = {"case": self.case_name, "speed_from_rpm": self.speed_from * RPM,
                "speed_to_rpm": self.speed_to * RPM, "duration_s": self.duration,
                "torque_N_m": self.torque, "backend": self.backend,
@@ -136,7 +169,7 @@ class RunupResult:
                "blocks": int(self.speed.size), "blocks_total": self.n_blocks_total,
                "block_periods": self.block_periods, "wall_time_s": self.wall_time,
                "settings": self.settings, "speed_rpm": (self.speed * RPM).tolist(),
-               "time_s": self.time.tolist(), "meshes": {}}
+               "speed_rad_s": self.speed.tolist(), "time_s": self.time.tolist(), "meshes": {}}
         for m in self.meshes:
             d = {"mean_dte_um": (self.mean[m] * 1e6).tolist()}
             for o in self.orders:
@@ -150,9 +183,10 @@ class RunupResult:
         return out
 
     def to_dataset(self):
-        """:class:`xarray.Dataset` on ``(mesh, speed, order)`` and ``(mesh, speed, order_bin)``
-        (the speed [rpm] of each block is the sweep dimension, with its time and index; ``gearsim
-        plot runup.nc --var order_amplitude --sel mesh=NAME`` draws the tracks)."""
+        """:class:`xarray.Dataset` in SI units on ``(mesh, speed, order)`` and ``(mesh, speed,
+        order_bin)``: ``order_track`` (complex ``Y``), ``order_amplitude`` [m], ``waterfall``
+        [m] with its ``order_axis``, ``dte_mean`` [m]; the block speed ``speed`` [rad/s] is the
+        sweep dimension, with the block's ``time`` [s] and index."""
         import xarray as xr
 
         import gearsim
@@ -180,87 +214,172 @@ class RunupResult:
                                                          "long_name": "mesh order"}),
              "dte_mean": (("mesh", "speed"),
                           np.array([self.mean[m] for m in meshes]).reshape(len(meshes), nb),
-                          {"units": "m"})},
-            coords={"mesh": meshes, "order": self.orders, "order_bin": np.arange(nbin),
-                    "speed": ("speed", self.speed * RPM, {"units": "rpm"}),
+                          {"units": "m", "long_name": "mean DTE over the block"})},
+            coords={"mesh": meshes, "order": np.asarray(self.orders),
+                    "order_bin": np.arange(nbin),
+                    "speed": ("speed", self.speed, {"units": "rad/s",
+                                                    "long_name": "input speed"}),
                     "time": ("speed", self.time, {"units": "s"}),
                     "block": ("speed", np.arange(nb))})
         ds.attrs.update({
-            "kind": "runup", "case_name": self.case_name, "case_toml": self.case_toml,
+            "gearsim_result": self.kind, "kind": "runup", "case_name": self.case_name,
+            "case_toml": self.case_toml,
             "case_hash": hashlib.sha256(self.case_toml.encode()).hexdigest(),
             "gearsim_version": gearsim.__version__, "sweep_dims": json.dumps(["speed"]),
-            "speed_from_rpm": self.speed_from * RPM, "speed_to_rpm": self.speed_to * RPM,
+            "speed_from_rad_s": self.speed_from, "speed_to_rad_s": self.speed_to,
             "duration_s": self.duration, "torque_N_m": self.torque, "backend": self.backend,
             "nonlinear": int(self.nonlinear), "status": self.status,
             "blocks_total": self.n_blocks_total, "block_periods": self.block_periods,
-            "settings": json.dumps(self.settings),
+            "wall_time_s": self.wall_time, "settings": json.dumps(self.settings),
+            "definition_hash": self.definition_hash,
             "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
         return ds
 
-    def plot_waterfall(self, path: str, max_order: float | None = None) -> str:
-        """Spectrogram: speed against mesh order, colour the DTE amplitude (dB re 1 um)."""
-        plt = _pyplot()
-        n = len(self.meshes)
-        fig, ax = plt.subplots(1, n, figsize=(6.5 * n, 5), squeeze=False)
-        for i, m in enumerate(self.meshes):
-            o = self.order_axis[m]
-            keep = (o > 0) & (o <= (max_order or o.max()))     # the mean would swamp the scale
-            a = self.spectrum[m][:, keep] * 1e6
-            db = 20 * np.log10(np.maximum(a, 1e-6 * max(a.max(), 1e-300)))
-            if self.speed.size:
-                im = ax[0, i].pcolormesh(o[keep], self.speed * RPM, db, shading="nearest",
-                                         cmap="viridis")
-                fig.colorbar(im, ax=ax[0, i], label="DTE [dB re 1 µm]")
-            ax[0, i].set_xlabel("mesh order")
-            ax[0, i].set_ylabel("input speed [rpm]")
-            ax[0, i].set_title(f"{m}: {'run-up' if self.speed_to > self.speed_from else 'run-down'}"
-                               f" ({self.status})")
-        return _save(fig, plt, path)
+    @classmethod
+    def from_dataset(cls, ds) -> "RunupResult":
+        """The result back from :meth:`to_dataset`."""
+        meshes = [str(m) for m in ds["mesh"].values]
+        tr = np.asarray(ds["order_track"].values)
+        wf = np.asarray(ds["waterfall"].values)
+        ax = np.asarray(ds["order_axis"].values)
+        keep = [np.isfinite(ax[i]) for i in range(len(meshes))]
+        a = ds.attrs
+        return cls(case_name=a.get("case_name", ""), speed_from=float(a["speed_from_rad_s"]),
+                   speed_to=float(a["speed_to_rad_s"]), duration=float(a["duration_s"]),
+                   torque=float(a["torque_N_m"]), backend=a["backend"],
+                   nonlinear=bool(a["nonlinear"]), time=np.asarray(ds["time"].values),
+                   speed=np.asarray(ds["speed"].values),
+                   orders=np.asarray(ds["order"].values).astype(int),
+                   tracks={m: tr[i] for i, m in enumerate(meshes)},
+                   spectrum={m: wf[i][:, keep[i]] for i, m in enumerate(meshes)},
+                   order_axis={m: ax[i][keep[i]] for i, m in enumerate(meshes)},
+                   mean={m: np.asarray(ds["dte_mean"].values[i]) for i, m in enumerate(meshes)},
+                   block_periods=int(a["block_periods"]), status=a["status"],
+                   n_blocks_total=int(a["blocks_total"]),
+                   wall_time=float(a.get("wall_time_s", 0.0)),
+                   settings=json.loads(a.get("settings", "{}")),
+                   case_toml=a.get("case_toml", ""),
+                   definition_hash=a.get("definition_hash", ""))
 
-    def plot_tracks(self, path: str) -> str:
-        """Amplitude of each tracked mesh order [um] against the input speed."""
-        plt = _pyplot()
-        n = len(self.meshes)
-        fig, ax = plt.subplots(1, n, figsize=(6.5 * n, 4), squeeze=False)
-        for i, m in enumerate(self.meshes):
+    def plot_waterfall(self, ax=None, mesh: str | None = None, max_order: float | None = None):
+        """Spectrogram of one mesh (default the first): speed [rpm] against mesh order, colour
+        the DTE amplitude (dB re 1 µm)."""
+        ax = new_axes(ax)
+        m = mesh or self.meshes[0]
+        o = self.order_axis[m]
+        keep = (o > 0) & (o <= (max_order or o.max()))     # the mean would swamp the scale
+        a = self.spectrum[m][:, keep] * 1e6
+        if self.speed.size:
+            db = 20 * np.log10(np.maximum(a, 1e-6 * max(a.max(), 1e-300)))
+            im = ax.pcolormesh(o[keep], self.speed * RPM, db, shading="nearest", cmap="viridis")
+            ax.figure.colorbar(im, ax=ax, label="DTE [dB re 1 µm]")
+        ax.set_xlabel("mesh order")
+        ax.set_ylabel("input speed [rpm]")
+        ax.set_title(f"{m}: {'run-up' if self.speed_to > self.speed_from else 'run-down'}"
+                     f" ({self.status})")
+        return ax
+
+    def plot_tracks(self, ax=None, mesh: str | None = None):
+        """Amplitude of each tracked mesh order [µm] against the input speed [rpm] (every
+        mesh, or ``mesh``)."""
+        ax = new_axes(ax)
+        for m in ([mesh] if mesh else self.meshes):
             for o in self.orders:
-                ax[0, i].plot(self.speed * RPM, self.amplitude(m, int(o)) * 1e6,
-                              label=f"order {int(o)}")
-            ax[0, i].set_xlabel("input speed [rpm]")
-            ax[0, i].set_ylabel("DTE amplitude [µm]")
-            ax[0, i].set_title(f"{m}: order tracks")
-            ax[0, i].legend()
-            ax[0, i].grid(alpha=0.3)
-        return _save(fig, plt, path)
+                ax.plot(self.speed * RPM, self.amplitude(m, int(o)) * 1e6,
+                        label=f"{m} order {int(o)}")
+        ax.set_xlabel("input speed [rpm]")
+        ax.set_ylabel("DTE amplitude [µm]")
+        ax.set_title("order tracks")
+        ax.legend()
+        ax.grid(alpha=0.3)
+        return ax
 
 
 # ----------------------------------------------------------------------------- checkpoint
-def _atomic_savez(path, **arrays):
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    tmp = os.path.join(folder, f".{os.path.basename(path)}.{os.getpid()}.tmp.npz")
-    try:
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+def _definition(case_text: str, settings: dict) -> dict:
+    """What a stored run-up is (checked on resume): the case text's hash and every setting."""
+    d = {"format": FORMAT, "case_hash": short_hash(case_text), "settings": settings}
+    return json.loads(json.dumps(d, sort_keys=True))
 
 
-def _load_checkpoint(path, key):
-    with np.load(path, allow_pickle=False) as z:
-        data = {k: z[k] for k in z.files}
-    stored = str(data["key"])
-    if stored != key:
-        a, b = json.loads(stored), json.loads(key)
-        diff = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
-        raise CaseError(f"--resume: the checkpoint {path} is from another run-up (differs in "
-                        f"{', '.join(diff)}); remove it or drop --resume")
-    return data
+def _differs(stored: dict, current: dict) -> list:
+    a = {**stored.get("settings", {}), "case": stored.get("case_hash"),
+         "format": stored.get("format")}
+    b = {**current["settings"], "case": current["case_hash"], "format": current["format"]}
+    return sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+
+
+class _Checkpoint:
+    """The run-up's chunks in the sweep engine's part store ``out + ".parts"`` (one part per
+    chunk, index = chunk number), and the finished result at ``out``."""
+
+    def __init__(self, out: str, definition: dict, resume: bool, overwrite: bool):
+        self.out = os.fspath(out)
+        self.definition = definition
+        self.hash = definition_hash(definition)
+        self.store = PartStore(parts_folder(self.out))
+        self.finished = None
+        self._lock = None
+        if resume and overwrite:
+            raise CaseError("resume and overwrite exclude each other: pick one")
+        store = self.store
+        if overwrite:
+            if store.exists():
+                if store.read_definition() is None and store.stored_indices():
+                    raise CaseError(f"overwrite: {store.folder} does not look like a gearsim "
+                                    "checkpoint (no sweep.json); remove it yourself")
+                shutil.rmtree(store.folder)
+            if os.path.exists(self.out):
+                os.remove(self.out)
+        if store.exists() and store.stored_indices():
+            if not resume:
+                raise CaseError(f"{store.folder} holds an unfinished run-up: resume=True "
+                                "continues it, overwrite=True starts again")
+            stored = store.read_definition() or {}
+            diff = _differs(stored, definition)
+            if diff:
+                raise CaseError(f"resume: the checkpoint {store.folder} is from another run-up "
+                                f"(differs in {', '.join(diff)}); overwrite=True starts again")
+        elif os.path.exists(self.out):
+            if not resume:
+                raise CaseError(f"{self.out} exists: overwrite=True replaces it, resume=True "
+                                "reads it back")
+            from gearsim.results.io import load_result
+            old = load_result(self.out)
+            if old.attrs.get("definition_hash") != self.hash or \
+                    old.attrs.get("status") != "complete":
+                raise CaseError(f"resume: {self.out} is from another run-up or unfinished, "
+                                "and no checkpoint is left; overwrite=True starts again")
+            self.finished = RunupResult.from_dataset(old)
+
+    def open(self) -> list:
+        """Lock the store and return the valid chunks ``0..k-1`` stored (their outputs)."""
+        store = self.store
+        os.makedirs(store.folder, exist_ok=True)
+        try:
+            self._lock = store.lock()
+        except BlockingIOError:
+            raise CaseError(f"{store.folder} is in use by another running run-up") from None
+        store.create(self.definition)
+        store.remove_temporary()
+        good, _ = store.scan(self.hash, 1 << 40)
+        chunks = []
+        while len(chunks) in good and good[len(chunks)].status == "ok":
+            chunks.append(good[len(chunks)].outputs)
+        return chunks
+
+    def write(self, index: int, outputs: dict) -> None:
+        self.store.write(PointRecord(index, "ok", outputs, ""), self.hash)
+
+    def close(self, result=None) -> None:
+        """Release the lock; with the finished ``result``, write it to ``out`` and remove the
+        parts."""
+        if self._lock is not None:
+            self._lock.close()
+            self._lock = None
+        if result is not None:
+            result.save(self.out)
+            shutil.rmtree(self.store.folder, ignore_errors=True)
 
 
 # ----------------------------------------------------------------------------- running
@@ -277,87 +396,39 @@ def _blocks(y, S, P, N, orders, max_bin):
     return tr, spec, c[:, 0].real
 
 
-def run_runup(case_or_model, speed_from: float, speed_to: float, duration: float,
-              torque: float | None = None, *, backend: str = "newmark",
-              nonlinear: bool = False, rotation_terms: bool = False, orders: int = 3,
-              block_periods: int = 4, samples_per_period: int | None = None,
-              steps_per_period: int = 128, rtol: float = 1e-7, max_step: float | None = None,
-              start: str = "steady", samples: int = 32, damping: float | None = None,
-              max_frequency: float | None = None, max_order: float = 6.0,
-              checkpoint: str | None = None, resume: bool = False,
-              chunks: int = 50, progress: bool = True, callback=None,
-              system: GearSystem | None = None) -> RunupResult:
-    """Run-up (``speed_to > speed_from``) or run-down with DTE order tracks.
-
-    Parameters
-    ----------
-    case_or_model : Case or LTIModel
-    speed_from, speed_to : float
-        Input speeds at the start and the end [rad/s], both > 0.
-    duration : float
-        Length of the ramp [s].
-    torque : float, optional
-        Input torque [N m] (default ``[operating] torque``).
-    backend : {"newmark", "cvode", "scipy"}
-    nonlinear, rotation_terms, samples, damping, max_frequency
-        As :func:`gearsim.analyses.dte.run_dte`.
-    orders : int
-        Track mesh orders ``1..orders``.
-    block_periods : int
-        Base periods per analysis block (order resolution ``1 / (P N_m)``).
-    samples_per_period : int, optional
-        Response samples per base period (default ``max(32, 4 max_order N)``, even).
-    steps_per_period : int
-        newmark: fixed step = the shortest base period / this.
-    rtol, max_step
-        Adaptive backends.
-    start : {"steady", "static"}
-        Initial state: the steady state at ``speed_from`` or the static state.
-    max_order : float
-        Highest mesh order kept in the waterfall.
-    checkpoint : str, optional
-        ``.npz`` file written after every chunk (atomic); with ``resume=True`` the run goes on
-        from it.
-    chunks : int
-        Number of integration chunks (checkpoints, progress updates).
-    callback : callable ``(blocks_done, n_blocks) -> None``, optional
-        Called after every chunk (may raise KeyboardInterrupt).
-
-    Raises
-    ------
-    CaseError
-        Bad input; a checkpoint from another run.
-    DTEFailed
-        Integration failure (speed, time, step, why, what to try).
-    RunupInterrupted
-        Ctrl-C, with the partial result (the checkpoint keeps the last chunk).
-    """
+def runup_system(gs: GearSystem, speed_from: float, speed_to: float, duration: float, *,
+                 backend: str = "newmark", orders: int = 3, block_periods: int = 4,
+                 samples_per_period: int | None = None, steps_per_period: int | None = None,
+                 rtol: float = 1e-7, max_step=None, start: str = "steady",
+                 max_order: float = 6.0, chunks: int = 50, progress=None, out=None,
+                 resume: bool = False, overwrite: bool = False, callback=None,
+                 case_text: str = "") -> RunupResult:
+    """:func:`runup` of a prepared reduced system (speeds [rad/s], duration [s]; the case's
+    damping as the system has it); ``case_text`` is recorded and hashed for resume."""
     from solvers.ode import compile_system, integrate
     from solvers.ode.trajectory import IntegrationFailed, IntegrationInterrupted
     from solvers.steady_state import SteadyStateNotReached, steady_state
 
-    for name, v in (("--from", speed_from), ("--to", speed_to)):
+    for name, v in (("speed_from", speed_from), ("speed_to", speed_to)):
         if not (v is not None and math.isfinite(v) and v > 0):
             raise CaseError(f"{name} = {v!r} rad/s: must be a positive speed")
-    if speed_from == speed_to:
-        raise CaseError(f"--from = --to = {speed_from * RPM:.6g} rpm: a run-up needs two "
-                        "different speeds (use gearsim dte for one speed)")
-    if not (math.isfinite(duration) and duration > 0):
-        raise CaseError(f"--duration = {duration!r} s: must be positive")
+    _check_ramp(speed_from, speed_to, duration)
     if backend not in ("newmark", "cvode", "scipy"):
-        raise CaseError(f"--backend = {backend}: one of newmark, cvode, scipy")
+        raise CaseError(f"backend = {backend!r}: one of newmark, cvode, scipy")
     if start not in ("steady", "static"):
         raise CaseError(f"start = {start!r}: 'steady' or 'static'")
+    steps_per_period = 128 if steps_per_period is None else steps_per_period
     for name, v, lo in (("orders", orders, 1), ("block_periods", block_periods, 1),
                         ("steps_per_period", steps_per_period, 8), ("chunks", chunks, 1)):
         if not (isinstance(v, (int, np.integer)) and v >= lo):
             raise CaseError(f"{name} = {v!r}: an integer >= {lo}")
-    gs = system if system is not None else gear_system(
-        case_or_model, speed_from, torque, nonlinear=nonlinear, rotation_terms=rotation_terms,
-        samples=samples, damping=damping, max_frequency=max_frequency)
+    if not (isinstance(max_order, (int, float)) and max_order > 0):
+        raise CaseError(f"max_order = {max_order!r}: must be positive")
+    max_step = as_si(max_step, "time", "max_step", positive=True)
     if not has_damping(gs):
-        raise CaseError("the model has no damping: give --damping ZETA (e.g. 0.05), [damping] "
-                        "modal_ratio or meshes[].damping_ratio")
+        raise CaseError(NO_DAMPING)
+    if resume and out is None:
+        raise CaseError("resume: give out (the result file whose checkpoint is continued)")
     N = max(gs.mesh_harmonics.values()) if gs.mesh_harmonics else 1
     S = samples_per_period or max(32, int(math.ceil(4 * max_order * N)))
     S += S % 2
@@ -369,7 +440,7 @@ def run_runup(case_or_model, speed_from: float, speed_to: float, duration: float
     ph = LinearSweepPhase(gs.base_omega(speed_from), gs.base_omega(speed_to), float(duration))
     n_blocks = int(math.floor(float(ph.tau(duration)) / (2 * np.pi * P) + 1e-9))
     if n_blocks < 1:
-        raise CaseError(f"--duration = {duration:.4g} s holds less than one block of "
+        raise CaseError(f"duration = {duration:.4g} s holds less than one block of "
                         f"{P} base periods; lengthen it or lower block_periods")
     per_chunk = max(1, int(math.ceil(n_blocks / chunks)))
     opts = _backend_options(backend, None, None, gs.system.n)
@@ -380,30 +451,34 @@ def run_runup(case_or_model, speed_from: float, speed_to: float, duration: float
     meshes = gs.meshes
     settings = {"speed_from": speed_from, "speed_to": speed_to, "duration": float(duration),
                 "torque": gs.torque, "backend": backend, "nonlinear": gs.nonlinear,
-                "rotation_terms": bool(rotation_terms), "orders": int(orders),
+                "rotation_terms": "rotation" in gs.info["include"], "orders": int(orders),
                 "block_periods": P, "samples_per_period": S, "steps_per_period":
                 int(steps_per_period), "rtol": rtol, "max_step": max_step, "start": start,
-                "samples": gs.info["samples"], "damping": gs.damping,
+                "samples": gs.info["samples"], "damping": gs.model.case.modal_damping_ratio,
                 "max_frequency": gs.info["max_frequency"], "max_order": max_order,
                 "chunks": int(chunks), "n_modes": gs.info["n_modes"]}
+    definition = _definition(case_text, settings)
+    ck = _Checkpoint(out, definition, resume, overwrite) if out is not None else None
+    if ck is not None and ck.finished is not None:
+        return ck.finished
     case = gs.model.case
-    text = case_text(case)
-    key = json.dumps({**settings, "case_hash": hashlib.sha256(text.encode()).hexdigest()},
-                     sort_keys=True)
     acc = {m: {"tr": [], "sp": [], "mean": []} for m in meshes}
     times, speeds = [], []
-    done = 0
+    done, chunk = 0, 0
     x = v = modes = None
     t_now = 0.0
-    if resume and checkpoint and os.path.exists(checkpoint):
-        data = _load_checkpoint(checkpoint, key)
-        done = int(data["done"])
-        x, v, modes, t_now = data["x"], data["v"], data["modes"], float(data["t"])
-        times, speeds = list(data["time"]), list(data["speed"])
+    stored = ck.open() if ck is not None else []
+    for part in stored:           # the chunks of an interrupted run, in order
+        times += list(part["time"])
+        speeds += list(part["speed"])
         for i, m in enumerate(meshes):
-            acc[m]["tr"] = list(data["tracks"][i])
-            acc[m]["sp"] = list(data["spectrum"][i])
-            acc[m]["mean"] = list(data["mean"][i])
+            acc[m]["tr"] += list(part["tracks"][i])
+            acc[m]["sp"] += list(part["spectrum"][i])
+            acc[m]["mean"] += list(part["mean"][i])
+        done = int(part["done"])
+        x, v, modes, t_now = part["x"], part["v"], part["modes"].astype(np.int64), \
+            float(part["t"])
+        chunk += 1
     where = (f"run-up {speed_from * RPM:.6g} -> {speed_to * RPM:.6g} rpm, {gs.torque:.4g} N m")
     start_wall = time.perf_counter()
 
@@ -419,7 +494,8 @@ def run_runup(case_or_model, speed_from: float, speed_to: float, duration: float
                         for m in meshes},
             mean={m: np.array(acc[m]["mean"], float) for m in meshes}, block_periods=P,
             status=status, n_blocks_total=n_blocks, wall_time=time.perf_counter() - start_wall,
-            settings=settings, case_toml=text)
+            settings=settings, case_toml=case_text,
+            definition_hash=ck.hash if ck is not None else definition_hash(definition))
 
     def absorb(tr_, first_block):
         """Analyse the complete blocks of a chunk trajectory starting at ``first_block``."""
@@ -440,19 +516,22 @@ def run_runup(case_or_model, speed_from: float, speed_to: float, duration: float
             speeds.append(float(ph.omega(tm)) * gs.base_period_revolutions)
         return nb
 
-    bar = _progress_bar(n_blocks, where, "block") if progress else None
-    if bar is not None:
-        bar.n = done
-        bar.refresh()
+    bar = progress_bar(n_blocks, where, "block", enabled=progress, initial=done, leave=False)
     kw = {"rtol": rtol, "options": opts}
     if max_step is not None:
         kw["max_step"] = max_step
+    if not bar.disable:
+        def tick(t):
+            bar.n = min(n_blocks, int(float(ph.tau(t)) / (2 * np.pi * P)))
+            bar.refresh()
+        kw["progress"] = tick
     try:
         if x is None:
             if start == "steady":
                 try:
                     ss = steady_state(cs, backend=backend, tol=1e-7, max_periods=2000,
-                                      samples=S, **kw)
+                                      samples=S, **{k: v_ for k, v_ in kw.items()
+                                                    if k != "progress"})
                 except SteadyStateNotReached as exc:
                     raise DTEFailed(f"{where}: no steady state at the start speed: {exc}") \
                         from None
@@ -466,11 +545,7 @@ def run_runup(case_or_model, speed_from: float, speed_to: float, duration: float
             t_eval = ph.time_of(2 * np.pi * k / S)
             t_eval[0] = t_now if done else 0.0
             span = (t_eval[0], t_eval[-1])
-            if bar is not None:
-                def tick(t):
-                    bar.n = min(n_blocks, int(float(ph.tau(t)) / (2 * np.pi * P)))
-                    bar.refresh()
-                kw["progress"] = tick
+            n0 = len(times)
             try:
                 tr = integrate(cs, span, x, v, backend=backend, t_eval=t_eval, phase=phase,
                                modes0=modes, **kw)
@@ -490,22 +565,118 @@ def run_runup(case_or_model, speed_from: float, speed_to: float, duration: float
                 raise DTEFailed(f"{where}: non-finite DTE at {speeds[-1] * RPM:.6g} rpm")
             done, t_now = b1, float(tr.t_final)
             x, v, modes = tr.x_final, tr.v_final, tr.modes_final
-            if checkpoint:
-                _atomic_savez(checkpoint, key=np.array(key), done=np.array(done),
-                              x=x, v=v, modes=np.asarray(modes, np.int64), t=np.array(t_now),
-                              time=np.array(times), speed=np.array(speeds),
-                              tracks=np.array([acc[m]["tr"] for m in meshes], complex),
-                              spectrum=np.array([acc[m]["sp"] for m in meshes], float),
-                              mean=np.array([acc[m]["mean"] for m in meshes], float))
-            if bar is not None:
-                bar.n = done
-                bar.refresh()
+            if ck is not None:
+                ck.write(chunk, {
+                    "done": np.array(done), "x": x, "v": v,
+                    "modes": np.asarray(modes, np.int64), "t": np.array(t_now),
+                    "time": np.array(times[n0:]), "speed": np.array(speeds[n0:]),
+                    "tracks": np.array([acc[m]["tr"][n0:] for m in meshes], complex),
+                    "spectrum": np.array([acc[m]["sp"][n0:] for m in meshes], float),
+                    "mean": np.array([acc[m]["mean"][n0:] for m in meshes], float)})
+            chunk += 1
+            bar.n = done
+            bar.refresh()
             if callback is not None:
                 callback(done, n_blocks)
     except KeyboardInterrupt:
+        if ck is not None:
+            ck.close()
         raise RunupInterrupted(result("interrupted")) from None
+    except BaseException:
+        if ck is not None:
+            ck.close()
+        raise
     finally:
-        if bar is not None:
-            bar.close()
-    return result("complete")
+        bar.close()
+    res = result("complete")
+    if ck is not None:
+        ck.close(res)
+    return res
 
+
+def runup(model, speed_from, speed_to, duration, torque=None, *, damping=None,
+          backend: str = "newmark", nonlinear: bool = False, rotation_terms: bool = False,
+          orders: int = 3, block_periods: int = 4, samples_per_period: int | None = None,
+          steps_per_period: int | None = None, rtol: float = 1e-7, max_step=None,
+          start: str = "steady", samples: int = 32, max_frequency=None,
+          max_order: float = 6.0, chunks: int = 50, progress=None, out=None,
+          resume: bool = False, overwrite: bool = False, callback=None) -> RunupResult:
+    """Run-up (``speed_to > speed_from``) or run-down with DTE order tracks.
+
+    Parameters
+    ----------
+    model : gearsim.Model
+    speed_from, speed_to : str, pint.Quantity or float
+        Input speeds at the start and the end (``"500 rpm"``; floats are rad/s), both > 0.
+    duration : str, pint.Quantity or float
+        Length of the ramp (a float is s).
+    torque : str, pint.Quantity or float, optional
+        Input torque (default ``[operating] torque``).
+    damping : float, optional
+        Modal damping ratio replacing ``[damping] modal_ratio``.
+    backend : {"newmark", "cvode", "scipy"}
+    nonlinear, rotation_terms, samples, max_frequency
+        As :func:`gearsim.analyses.dte.dte`.
+    orders : int
+        Track mesh orders ``1..orders``.
+    block_periods : int
+        Base periods per analysis block (order resolution ``1 / (P N_m)``).
+    samples_per_period : int, optional
+        Response samples per base period (default ``max(32, 4 max_order N)``, even).
+    steps_per_period : int, optional
+        newmark: fixed step = the shortest base period / this (default 128).
+    rtol, max_step
+        Adaptive backends.
+    start : {"steady", "static"}
+        Initial state: the steady state at ``speed_from`` or the static state.
+    max_order : float
+        Highest mesh order kept in the waterfall.
+    chunks : int
+        Number of integration chunks (checkpoint parts, progress updates).
+    progress : bool, optional
+        Progress bar on stderr (None: when stderr is a terminal).
+    out : str, optional
+        Result file; every finished chunk is stored in ``out + ".parts"`` at once.
+    resume : bool
+        Continue the run-up stored at ``out`` (refused if it is another one).
+    overwrite : bool
+        Discard what ``out`` holds and start again.
+    callback : callable ``(blocks_done, n_blocks) -> None``, optional
+        Called after every chunk (may raise KeyboardInterrupt).
+
+    Raises
+    ------
+    CaseError
+        Bad input; ``out`` holding another or an unfinished run-up without ``resume``.
+    DTEFailed
+        Integration failure (speed, time, step, why, what to try).
+    RunupInterrupted
+        Ctrl-C, with the partial result (the checkpoint keeps the last chunk).
+    """
+    model = model.with_damping(damping)
+    speed_from = as_si(speed_from, "speed", "speed_from", positive=True)
+    speed_to = as_si(speed_to, "speed", "speed_to", positive=True)
+    duration = as_si(duration, "time", "duration", positive=True)
+    torque = as_si(torque, "torque", "torque")
+    for name, v in (("speed_from", speed_from), ("speed_to", speed_to), ("duration", duration)):
+        if v is None:
+            raise CaseError(f"{name}: not given")
+    check_model_options(samples, rtol)
+    max_frequency = as_si(max_frequency, "frequency", "max_frequency", positive=True)
+    _check_ramp(speed_from, speed_to, duration)
+    gs = gear_system(model.lti, speed_from, torque, nonlinear=nonlinear,
+                     rotation_terms=rotation_terms, samples=samples, max_frequency=max_frequency)
+    return runup_system(gs, speed_from, speed_to, duration, backend=backend, orders=orders,
+                        block_periods=block_periods, samples_per_period=samples_per_period,
+                        steps_per_period=steps_per_period, rtol=rtol, max_step=max_step,
+                        start=start, max_order=max_order, chunks=chunks, progress=progress,
+                        out=out, resume=resume, overwrite=overwrite, callback=callback,
+                        case_text=model.text)
+
+
+def _check_ramp(speed_from, speed_to, duration):
+    if speed_from == speed_to:
+        raise CaseError(f"speed_from = speed_to = {speed_from * RPM:.6g} rpm: a run-up needs "
+                        "two different speeds (one speed is a steady-state dte)")
+    if not (math.isfinite(duration) and duration > 0):
+        raise CaseError(f"duration = {duration!r} s: must be positive")

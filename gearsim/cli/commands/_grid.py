@@ -1,17 +1,25 @@
-"""What the point-wise CLI sweeps share (``dte --speed A:B:N``, ``runup --torque A,B``): a
-one-axis grid from an option with units, and a run through the sweep engine with the CLI's
-executor options and Ctrl-C handling. (Not a subcommand: the leading underscore keeps it out of
-the CLI's discovery.)"""
+"""What ``gearsim dte`` and ``gearsim runup`` share: the engine options of their point-wise
+sweeps (``dte --speed A:B:N``, ``runup --torque A,B``), the model options, and the translation of
+the library's argument names into this command line's flags in messages. (Not a subcommand:
+the leading underscore keeps it out of the CLI's discovery.)"""
 
 from __future__ import annotations
 
-import os
-import sys
-
-import numpy as np
+import contextlib
+import re
 
 from gearsim.errors import CaseError
-from gearsim.case.units import to_si
+
+#: Library argument names -> the flags of ``gearsim dte`` / ``gearsim runup``.
+FLAGS = {"speed_from": "--from", "speed_to": "--to", "duration": "--duration",
+         "speed": "--speed", "torques": "--torque", "torque": "--torque",
+         "damping": "--damping", "max_frequency": "--max-frequency", "max_step": "--max-step",
+         "steps_per_period": "--steps-per-period", "max_periods": "--max-periods",
+         "harmonics": "--harmonics", "samples": "--samples", "rtol": "--rtol", "tol": "--tol",
+         "orders": "--orders", "block_periods": "--block-periods", "max_order": "--max-order",
+         "backend": "--backend"}
+_SNAKE = ("max_frequency", "max_step", "steps_per_period", "max_periods", "block_periods",
+          "max_order")
 
 
 def add_engine_options(p, what: str) -> None:
@@ -23,39 +31,84 @@ def add_engine_options(p, what: str) -> None:
                    help=f"{what}: Dask scheduler address, e.g. tcp://host:8786")
 
 
-def axis_from_option(name: str, text: str, option: str, kind: str, default_unit: str,
-                     si_unit: str, positive: bool = False):
-    """``START:STOP:N[unit]`` or ``V1,V2,...[unit]`` as a one-axis :class:`Grid` in SI."""
-    from gearsim.jobs.grid import Axis, Grid, parse_axis
-    _, values, unit = parse_axis(f"{name}={text}", option)
-    unit = unit or default_unit
+def add_model_options(p, backends=("auto", "cvode", "scipy", "newmark"), default="auto"):
+    """Options shared by ``gearsim dte`` and ``gearsim runup``."""
+    p.add_argument("--backend", choices=backends, default=default,
+                   help=f"time integrator (default {default})")
+    p.add_argument("--nonlinear", action="store_true",
+                   help="NLTV: contact springs with backlash (contact loss, back contact)")
+    p.add_argument("--rotation-terms", action="store_true",
+                   help="rotating flexible bodies (pseudo-forces, eq. 16)")
+    p.add_argument("--damping", type=float, default=None, metavar="ZETA",
+                   help="modal damping ratio on every elastic mode, replacing [damping] "
+                        "modal_ratio (e.g. 0.05)")
+    p.add_argument("--max-frequency", default=None, metavar="F",
+                   help="keep only the modes below F (e.g. 20kHz): faster, see docs/dte.md")
+    p.add_argument("--samples", type=int, default=32, metavar="N",
+                   help="samples of K and F per mesh cycle (default 32)")
+    p.add_argument("--rtol", type=float, default=None,
+                   help="cvode/scipy tolerance (default 1e-8 for dte, 1e-7 for runup)")
+    p.add_argument("--max-step", default=None, metavar="DT",
+                   help="largest integrator step, e.g. 2us (cvode/scipy)")
+    p.add_argument("--steps-per-period", type=int, default=None, metavar="N",
+                   help="newmark steps per base period (default 512 for dte, 128 for runup)")
+
+
+def model_options(args) -> dict:
+    """Keyword arguments of ``Model.dte`` / ``Model.runup`` from the shared options (as
+    given: the library reads the quantities)."""
+    kw = {"damping": args.damping, "nonlinear": args.nonlinear,
+          "rotation_terms": args.rotation_terms, "backend": args.backend,
+          "samples": args.samples, "max_frequency": args.max_frequency,
+          "max_step": args.max_step, "steps_per_period": args.steps_per_period}
+    if args.rtol is not None:
+        kw["rtol"] = args.rtol
+    return kw
+
+
+def is_range(text) -> bool:
+    """Whether an option's text is a range or list (``A:B:N``, ``A,B``)."""
+    return text is not None and (":" in text or "," in text)
+
+
+def flags(message: str) -> str:
+    """A library message with its argument names as this command line's flags."""
+    for name, flag in FLAGS.items():
+        message = re.sub(rf"^{name}(?=[ :=])", flag, message)
+    message = message.replace("resume=True", "--resume").replace("overwrite=True", "--overwrite")
+    message = re.sub(r"^(resume|overwrite)(?=[ :])", r"--\1", message)
+    message = message.replace("give damping", "give --damping")
+    message = re.sub(r"backend='(\w+)'", r"--backend \1", message)
+    for name in _SNAKE:
+        message = re.sub(rf"\b{name}\b", FLAGS[name], message)
+    return message
+
+
+@contextlib.contextmanager
+def cli_names():
+    """Re-raise :class:`CaseError` and solver failures with the flags of this command line."""
+    from gearsim.analyses.dte import DTEFailed
     try:
-        scale = to_si(f"1 {unit}", kind)
-    except ValueError:
-        raise CaseError(f"{option} = {text}: {unit!r} is not a {kind} unit "
-                        f"(e.g. {default_unit})") from None
-    if positive and np.any(np.asarray(values) <= 0):
-        raise CaseError(f"{option} = {text}: values must be positive")
-    return Grid((Axis(name, tuple(float(v) * scale for v in values), si_unit),))
+        yield
+    except CaseError as exc:
+        raise CaseError([flags(p) for p in exc.problems], exc.source) from None
+    except DTEFailed as exc:
+        raise DTEFailed(flags(str(exc)), exc.trajectory) from None
 
 
-def run_points(command: str, point, grid, args, case, text: str, out_name: str):
-    """Run ``point`` over ``grid`` into ``args.out/out_name`` (``text``: the case TOML, stored
-    and hashed for resume); ``None`` if interrupted (the points done are stored and ``--resume``
-    continues)."""
-    from gearsim.jobs import SweepInterrupted, run_sweep
-    os.makedirs(args.out, exist_ok=True)
-    out = os.path.join(args.out, out_name)
-    try:
-        return run_sweep(point, grid, out, executor=args.executor, workers=args.workers,
-                         scheduler=args.scheduler, resume=args.resume,
-                         overwrite=args.overwrite, case_text=text, desc=command,
-                         attrs={"case_name": case.name})
-    except SweepInterrupted as exc:
-        print(f"gearsim {command}: {exc}", file=sys.stderr)
-        return None
+def counts(res) -> dict:
+    """What a point-wise sweep did (for ``--json``)."""
+    return {"result": res.path, "computed": len(res.computed), "reused": res.reused,
+            "failed": res.n_failed}
 
 
-def counts(run) -> dict:
-    return {"result": run.path, "computed": len(run.computed), "reused": run.reused,
-            "failed": run.n_failed}
+def save_figure(draw, path: str, figsize=(7, 4.5), ncols: int = 1) -> str:
+    """Draw with ``draw(axes...)`` on a new figure (no pyplot, no backend switch) and write
+    it to ``path``."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=figsize)
+    axes = fig.subplots(1, ncols, squeeze=False)[0]
+    draw(*axes)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path

@@ -1,17 +1,17 @@
-"""``gearsim dte CASE --speed 3000rpm --torque 100Nm``: steady-state dynamic transmission error."""
+"""``gearsim dte CASE --speed 3000rpm --torque 100Nm``: steady-state dynamic transmission error
+(``gearsim.load(CASE).dte(speed, torque, ...)``; a speed range runs ``Model.dte_sweep``)."""
 
 from __future__ import annotations
 
 import json
-import math
 import os
 
 import numpy as np
 
-from gearsim.case.loader import load_case
-from gearsim.cli.commands._grid import add_engine_options, axis_from_option, counts, run_points
-from gearsim.errors import CaseError
-from gearsim.case.units import to_si
+from gearsim.cli.commands._grid import (add_engine_options, add_model_options, cli_names,
+                                        counts, is_range, model_options, save_figure)
+
+RPM = 60.0 / (2.0 * np.pi)
 
 
 def add_parser(sub):
@@ -38,7 +38,8 @@ def add_parser(sub):
     p.add_argument("--max-periods", type=int, default=2000, metavar="N",
                    help="give up after N base periods (default 2000)")
     p.add_argument("--out", default="dte", metavar="DIR",
-                   help="folder for dte.nc and the plots (default ./dte)")
+                   help="folder for dte.nc (dte_grid.nc for a speed range) and the plots "
+                        "(default ./dte)")
     p.add_argument("--no-plot", action="store_true", help="write only the results file")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     g = p.add_argument_group("point-wise speed sweep (--speed A:B:N)")
@@ -48,84 +49,28 @@ def add_parser(sub):
     p.set_defaults(func=run)
 
 
-def add_model_options(p, backends=("auto", "cvode", "scipy", "newmark"), default="auto"):
-    """Options shared by ``gearsim dte`` and ``gearsim runup``."""
-    p.add_argument("--backend", choices=backends, default=default,
-                   help=f"time integrator (default {default})")
-    p.add_argument("--nonlinear", action="store_true",
-                   help="NLTV: contact springs with backlash (contact loss, back contact)")
-    p.add_argument("--rotation-terms", action="store_true",
-                   help="rotating flexible bodies (pseudo-forces, eq. 16)")
-    p.add_argument("--damping", type=float, default=None, metavar="ZETA",
-                   help="modal damping ratio added on every elastic mode (e.g. 0.05)")
-    p.add_argument("--max-frequency", default=None, metavar="F",
-                   help="keep only the modes below F (e.g. 20kHz): faster, see docs/dte.md")
-    p.add_argument("--samples", type=int, default=32, metavar="N",
-                   help="samples of K and F per mesh cycle (default 32)")
-    p.add_argument("--rtol", type=float, default=1e-8, help="cvode/scipy tolerance (default 1e-8)")
-    p.add_argument("--max-step", default=None, metavar="DT",
-                   help="largest integrator step, e.g. 2us (cvode/scipy)")
-    p.add_argument("--steps-per-period", type=int, default=None, metavar="N",
-                   help="newmark steps per base period (default 512 for dte, 128 for runup)")
-
-
-def quantity(value, kind, option, positive=True):
-    """``value`` (text with units) in SI, or a one-line CaseError naming ``option``."""
-    if value is None:
-        return None
-    try:
-        out = to_si(value, kind)
-    except ValueError as exc:
-        raise CaseError(f"{option} = {value} {exc}") from None
-    if positive and not out > 0:
-        raise CaseError(f"{option} = {value}: must be positive")
-    return out
-
-
-def model_options(args) -> dict:
-    """Keyword arguments of ``run_dte`` / ``run_runup`` from the shared options."""
-    if args.damping is not None and not (math.isfinite(args.damping) and 0 <= args.damping < 1):
-        raise CaseError(f"--damping = {args.damping}: a modal damping ratio in [0, 1)")
-    if args.samples < 4:
-        raise CaseError(f"--samples = {args.samples}: must be >= 4")
-    if not (math.isfinite(args.rtol) and 1e-14 <= args.rtol < 1e-2):
-        raise CaseError(f"--rtol = {args.rtol}: must be in [1e-14, 1e-2)")
-    if args.steps_per_period is not None and args.steps_per_period < 8:
-        raise CaseError(f"--steps-per-period = {args.steps_per_period}: must be >= 8")
-    return {"nonlinear": args.nonlinear, "rotation_terms": args.rotation_terms,
-            "damping": args.damping, "samples": args.samples, "rtol": args.rtol,
-            "max_frequency": quantity(args.max_frequency, "frequency", "--max-frequency"),
-            "max_step": quantity(args.max_step, "time", "--max-step")}
+def dte_options(args) -> dict:
+    """The keyword arguments of ``Model.dte`` from the options."""
+    return {**model_options(args), "harmonics": args.harmonics, "tol": args.tol,
+            "max_periods": args.max_periods}
 
 
 def run(args) -> int:
-    from gearsim.analyses.dte import RPM, run_dte
-    from gearsim.results.io import save_result
-    case = load_case(args.case)
-    if args.speed is not None and ":" in args.speed:
-        return run_grid(args, case)
-    speed = quantity(args.speed, "speed", "--speed")
-    torque = quantity(args.torque, "torque", "--torque", positive=False)
-    if speed is None and case.operating.speed is None:
-        raise CaseError("--speed: not given and the case has no [operating] speed")
-    if args.harmonics < 1:
-        raise CaseError(f"--harmonics = {args.harmonics}: must be >= 1")
-    if args.max_periods < 2:
-        raise CaseError(f"--max-periods = {args.max_periods}: must be >= 2")
-    if args.tol is not None and not (math.isfinite(args.tol) and 0 < args.tol < 1):
-        raise CaseError(f"--tol = {args.tol}: must be in (0, 1)")
-    kw = model_options(args)
-    result = run_dte(case, speed, torque, backend=args.backend, harmonics=args.harmonics,
-                     tol=args.tol, max_periods=args.max_periods,
-                     steps_per_period=args.steps_per_period or 512, **kw)
+    import gearsim
+    if is_range(args.speed):
+        return run_grid(args)
+    with cli_names():
+        result = gearsim.load(args.case).dte(args.speed, args.torque, **dte_options(args))
     os.makedirs(args.out, exist_ok=True)
-    files = {"result": save_result(result.to_dataset(), os.path.join(args.out, "dte.nc"))}
+    files = {"result": result.save(os.path.join(args.out, "dte.nc"))}
     if not args.no_plot:
-        files["trace_plot"] = result.plot_trace(os.path.join(args.out, "dte_trace.png"))
-        files["spectrum_plot"] = result.plot_spectrum(os.path.join(args.out, "dte_spectrum.png"),
-                                                      args.harmonics)
+        files["trace_plot"] = save_figure(
+            lambda a, b: (result.plot_trace(a), result.plot_trace(b, quantity="mesh_force")),
+            os.path.join(args.out, "dte_trace.png"), figsize=(12, 4.5), ncols=2)
+        files["spectrum_plot"] = save_figure(result.plot_spectrum,
+                                             os.path.join(args.out, "dte_spectrum.png"))
     if args.json:
-        d = result.to_dict(args.harmonics)
+        d = result.to_dict()
         d["files"] = files
         print(json.dumps(d, indent=1))
         return 0
@@ -137,7 +82,7 @@ def run(args) -> int:
           f"elastic modes" + (f" (truncation error {s['truncation_error_fluctuation']:.2g})"
                               if s["n_modes"] < s["n_modes_all"] else ""))
     for m in result.meshes:
-        d = result.summary(m)
+        d = result.mesh_summary(m)
         n_o = min(5, args.harmonics)
         amps = ", ".join(f"{a * 1e6:.3g}" for a in result.order_amplitudes(m, n_o))
         print(f"  {m}: DTE mean {d['dte_mean'] * 1e6:.4g} um, RMS {d['dte_rms'] * 1e6:.4g} um, "
@@ -165,33 +110,36 @@ def run(args) -> int:
     return 0
 
 
-def run_grid(args, case) -> int:
-    """``--speed A:B:N``: one steady-state run per speed through :func:`gearsim.jobs.run_sweep`
-    (every finished point stored at once; serial, local or Dask give the same numbers)."""
-    from gearsim.analyses.dte_grid import DTEPoint
-    grid = axis_from_option("speed", args.speed, "--speed", "speed", "rpm", "rad/s",
-                            positive=True)
-    torque = quantity(args.torque, "torque", "--torque", positive=False)
-    kw = model_options(args)
-    kw.update(backend=args.backend, tol=args.tol, max_periods=args.max_periods,
-              steps_per_period=args.steps_per_period or 512)
-    with open(args.case, encoding="utf-8") as fh:
-        text = fh.read()
-    point = DTEPoint(text, os.path.abspath(args.case), torque, args.harmonics,
-                     tuple(sorted(kw.items())), tuple(m.name for m in case.meshes))
-    run = run_points("dte", point, grid, args, case, text, "dte_grid.nc")
-    if run is None:
+def run_grid(args) -> int:
+    """``--speed A:B:N``: ``Model.dte_sweep`` (one steady state per speed through the sweep
+    engine; every finished point stored at once; serial, local or Dask give the same
+    numbers)."""
+    import gearsim
+    from gearsim.jobs import SweepInterrupted
+    import sys
+    os.makedirs(args.out, exist_ok=True)
+    try:
+        with cli_names():
+            res = gearsim.load(args.case).dte_sweep(
+                args.speed, args.torque, out=os.path.join(args.out, "dte_grid.nc"),
+                resume=args.resume, overwrite=args.overwrite, executor=args.executor,
+                workers=args.workers, scheduler=args.scheduler, **dte_options(args))
+    except SweepInterrupted as exc:
+        print(f"gearsim dte: {exc}", file=sys.stderr)
         return 130
-    ds = run.dataset
+    ds = res.dataset
     rms = ds["dte_rms"].values
-    info = {**counts(run), "points": int(ds.sizes["speed"]),
-            "speed_rpm": (ds["speed"].values / (2 * np.pi / 60)).tolist(),
+    info = {**counts(res), "points": int(ds.sizes["speed"]),
+            "speed_rpm": (ds["speed"].values * RPM).tolist(),
             "dte_rms_um": (1e6 * rms).tolist()}
+    if not args.no_plot:
+        info["tracks_plot"] = save_figure(res.plot_tracks,
+                                          os.path.join(args.out, "dte_grid_tracks.png"))
     if args.json:
         print(json.dumps(info, indent=1))
     else:
         for s, r in zip(info["speed_rpm"], rms):
             print(f"{s:10.1f} rpm  DTE rms " + ", ".join(f"{1e6 * x:.4g} um" for x in r))
-        print(f"wrote {run.path} ({info['computed']} computed, {info['reused']} reused, "
+        print(f"wrote {res.path} ({info['computed']} computed, {info['reused']} reused, "
               f"{info['failed']} failed)")
     return 0

@@ -1,5 +1,6 @@
 """``gearsim runup CASE --from 500rpm --to 8000rpm --duration 2s``: transient run-up / run-down
-with DTE order tracks and a waterfall."""
+with DTE order tracks and a waterfall (``gearsim.load(CASE).runup(...)``; a torque list runs
+``Model.runup_batch``)."""
 
 from __future__ import annotations
 
@@ -7,12 +8,12 @@ import json
 import os
 import sys
 
-from gearsim.case.loader import load_case
-from gearsim.cli.commands.dte import add_model_options, model_options, quantity
-from gearsim.cli.commands._grid import add_engine_options, axis_from_option, counts, run_points
-from gearsim.errors import CaseError
+import numpy as np
 
-CHECKPOINT = "runup.checkpoint.npz"
+from gearsim.cli.commands._grid import (add_engine_options, add_model_options, cli_names,
+                                        counts, is_range, model_options, save_figure)
+
+RPM = 60.0 / (2.0 * np.pi)
 
 
 def add_parser(sub):
@@ -21,7 +22,8 @@ def add_parser(sub):
                                    "linearly (mesh phase = integral of the speed); tracks the "
                                    "DTE mesh orders by synchronous resampling in the mesh angle "
                                    "and writes DIR/runup.nc, a waterfall and the order tracks. "
-                                   "Ctrl-C keeps what is done; --resume continues.")
+                                   "Every chunk is checkpointed in DIR/runup.nc.parts; Ctrl-C "
+                                   "keeps what is done; --resume continues.")
     p.add_argument("case", help="path to a TOML case file")
     p.add_argument("--from", dest="speed_from", required=True, metavar="S",
                    help="start speed, e.g. 500rpm")
@@ -42,73 +44,66 @@ def add_parser(sub):
     p.add_argument("--start", choices=("steady", "static"), default="steady",
                    help="initial state: steady state at --from (default) or static")
     p.add_argument("--out", default="runup", metavar="DIR",
-                   help="folder for runup.nc, the plots and the checkpoint (default ./runup)")
+                   help="folder for runup.nc (runup_batch.nc for a torque list), its checkpoint "
+                        "and the plots (default ./runup)")
     p.add_argument("--resume", action="store_true",
-                   help="continue an interrupted run from DIR/" + CHECKPOINT)
+                   help="continue an interrupted run from its checkpoint")
     p.add_argument("--overwrite", action="store_true",
-                   help="start again even if DIR holds an unfinished run")
+                   help="start again even if DIR holds a run")
     p.add_argument("--json", action="store_true", help="print the tracks as JSON")
     p.set_defaults(func=run)
 
 
+def runup_options(args) -> dict:
+    """The keyword arguments of ``Model.runup`` / ``Model.runup_batch`` from the options."""
+    return {**model_options(args), "orders": args.orders, "block_periods": args.block_periods,
+            "start": args.start}
+
+
 def run(args) -> int:
-    from gearsim.analyses.dte import RPM
-    from gearsim.results.io import save_result
-    from gearsim.analyses.runup import RunupInterrupted, run_runup
-    case = load_case(args.case)
-    f = quantity(args.speed_from, "speed", "--from")
-    t = quantity(args.speed_to, "speed", "--to")
-    d = quantity(args.duration, "time", "--duration")
-    if args.torque is not None and ("," in args.torque or ":" in args.torque):
-        return run_batch(args, case, f, t, d)
-    torque = quantity(args.torque, "torque", "--torque", positive=False)
-    for name, v in (("--orders", args.orders), ("--block-periods", args.block_periods)):
-        if v < 1:
-            raise CaseError(f"{name} = {v}: must be >= 1")
-    if not args.max_order > 0:
-        raise CaseError(f"--max-order = {args.max_order}: must be positive")
-    kw = model_options(args)
-    ck = os.path.join(args.out, CHECKPOINT)
-    if os.path.exists(ck) and not (args.resume or args.overwrite):
-        raise CaseError(f"{args.out} holds an unfinished run-up ({CHECKPOINT}): --resume "
-                        "continues it, --overwrite starts again")
-    if args.overwrite and os.path.exists(ck):
-        os.remove(ck)
+    import gearsim
+    from gearsim.analyses.runup import RunupInterrupted
+    if is_range(args.torque):
+        return run_batch(args)
     os.makedirs(args.out, exist_ok=True)
+    out = os.path.join(args.out, "runup.nc")
 
     def write(result):
-        files = {"result": save_result(result.to_dataset(), os.path.join(args.out, "runup.nc"))}
+        files = {"result": result.save(out)}
         if result.speed.size:
-            files["waterfall_plot"] = result.plot_waterfall(os.path.join(args.out, "waterfall.png"),
-                                                            args.max_order)
-            files["tracks_plot"] = result.plot_tracks(os.path.join(args.out, "tracks.png"))
+            files["waterfall_plot"] = save_figure(
+                lambda ax: result.plot_waterfall(ax, max_order=args.max_order),
+                os.path.join(args.out, "waterfall.png"), figsize=(7, 5))
+            files["tracks_plot"] = save_figure(result.plot_tracks,
+                                               os.path.join(args.out, "tracks.png"))
         return files
 
     try:
-        result = run_runup(case, f, t, d, torque, backend=args.backend, orders=args.orders,
-                           block_periods=args.block_periods, max_order=args.max_order,
-                           steps_per_period=args.steps_per_period or 128, start=args.start,
-                           checkpoint=ck, resume=args.resume, **kw)
+        with cli_names():
+            result = gearsim.load(args.case).runup(
+                args.speed_from, args.speed_to, args.duration, args.torque,
+                max_order=args.max_order, out=out, resume=args.resume,
+                overwrite=args.overwrite, **runup_options(args))
     except RunupInterrupted as exc:
         r = exc.result
         files = write(r)
         at = f"{r.speed[-1] * RPM:.6g} rpm" if r.speed.size else "the start"
         print(f"gearsim runup: interrupted at {at} ({r.speed.size} of {r.n_blocks_total} "
-              f"blocks); partial result {files['result']}; --resume continues from {ck}",
-              file=sys.stderr)
+              f"blocks); partial result {files['result']}; --resume continues from its "
+              f"checkpoint {out}.parts", file=sys.stderr)
         return 130
     files = write(result)
-    if os.path.exists(ck):
-        os.remove(ck)
     if args.json:
-        out = result.to_dict()
-        out["files"] = files
-        print(json.dumps(out, indent=1))
+        d = result.to_dict()
+        d["files"] = files
+        print(json.dumps(d, indent=1))
         return 0
+    f, t = result.speed_from, result.speed_to
     kind = "run-up" if t > f else "run-down"
-    print(f"{result.case_name}: {kind} {f * RPM:.6g} -> {t * RPM:.6g} rpm in {d:.4g} s, "
-          f"{result.torque:.4g} N m, backend {result.backend}: {result.speed.size} blocks "
-          f"of {result.block_periods} base periods ({result.wall_time:.3g} s)")
+    print(f"{result.case_name}: {kind} {f * RPM:.6g} -> {t * RPM:.6g} rpm in "
+          f"{result.duration:.4g} s, {result.torque:.4g} N m, backend {result.backend}: "
+          f"{result.speed.size} blocks of {result.block_periods} base periods "
+          f"({result.wall_time:.3g} s)")
     for m in result.meshes:
         for o in result.orders:
             a = result.amplitude(m, int(o))
@@ -120,33 +115,30 @@ def run(args) -> int:
     return 0
 
 
-def run_batch(args, case, f, t, d) -> int:
-    """A batch of run-ups, one per torque, through :func:`gearsim.jobs.run_sweep`; the order
-    tracks are resampled on a common speed grid (``track_speed``) in DIR/runup_batch.nc."""
-    import numpy as np
-
-    from gearsim.analyses.runup_grid import RunupPoint
-    grid = axis_from_option("torque", args.torque, "--torque", "torque", "N*m", "N*m")
-    if args.orders < 1:
-        raise CaseError(f"--orders = {args.orders}: must be >= 1")
-    kw = model_options(args)
-    kw.update(backend=args.backend, block_periods=args.block_periods,
-              steps_per_period=args.steps_per_period or 128, start=args.start)
-    with open(args.case, encoding="utf-8") as fh:
-        text = fh.read()
-    point = RunupPoint(text, os.path.abspath(args.case), f, t, d, args.orders,
-                       tuple(m.name for m in case.meshes), options=tuple(sorted(kw.items())))
-    run = run_points("runup", point, grid, args, case, text, "runup_batch.nc")
-    if run is None:
+def run_batch(args) -> int:
+    """A torque list: ``Model.runup_batch`` (one run-up per torque through the sweep engine;
+    the order tracks on a common speed grid ``track_speed`` in DIR/runup_batch.nc)."""
+    import gearsim
+    from gearsim.jobs import SweepInterrupted
+    os.makedirs(args.out, exist_ok=True)
+    try:
+        with cli_names():
+            res = gearsim.load(args.case).runup_batch(
+                args.speed_from, args.speed_to, args.duration, args.torque,
+                out=os.path.join(args.out, "runup_batch.nc"), resume=args.resume,
+                overwrite=args.overwrite, executor=args.executor, workers=args.workers,
+                scheduler=args.scheduler, max_order=args.max_order, **runup_options(args))
+    except SweepInterrupted as exc:
+        print(f"gearsim runup: {exc}", file=sys.stderr)
         return 130
-    amp = run.dataset["track_amplitude"].values
-    info = {**counts(run), "runups": int(amp.shape[0]),
+    amp = res.dataset["track_amplitude"].values
+    info = {**counts(res), "runups": int(amp.shape[0]),
             "peak_order1_um": [float(np.nanmax(a[0, :, 0]) * 1e6) for a in amp]}
     if args.json:
         print(json.dumps(info, indent=1))
     else:
-        for T, pk in zip(grid.axes[0].values, info["peak_order1_um"]):
+        for T, pk in zip(res.dataset["torque"].values, info["peak_order1_um"]):
             print(f"  {T:.4g} N m: order-1 peak {pk:.4g} um")
-        print(f"wrote {run.path} ({info['computed']} computed, {info['reused']} reused, "
+        print(f"wrote {res.path} ({info['computed']} computed, {info['reused']} reused, "
               f"{info['failed']} failed)")
     return 0
