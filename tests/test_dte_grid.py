@@ -4,9 +4,9 @@ import json
 
 import numpy as np
 
-from gearsim.case.loader import load_case
+import gearsim
+from gearsim.analyses.dte_grid import DTESweepResult
 from gearsim.cli import main
-from gearsim.analyses.dte import run_dte
 from gearsim.results.io import load_result
 
 from conftest import case_path
@@ -18,7 +18,9 @@ ARGS = ["--speed", "2000:6000:3rpm", "--damping", "0.02", "--no-plot", "--json"]
 def test_grid_local_equals_serial_and_single_runs(tmp_path, capsys):
     """Two local worker processes give the same numbers as serial, bit for bit (the engine
     orders results by point; each point is deterministic), and each grid point equals a direct
-    run_dte at that speed (same code path: 1e-12)."""
+    Model.dte at that speed (same code path: 1e-12). The CLI's numbers are exactly those of
+    Model.dte_sweep with the same arguments (no out: nothing kept), and gearsim.open_result
+    gives the sweep result back."""
     out = {}
     for ex in ("serial", "local"):
         extra = ["--workers", "2"] if ex == "local" else []
@@ -29,8 +31,16 @@ def test_grid_local_equals_serial_and_single_runs(tmp_path, capsys):
         out[ex] = load_result(info["result"])
     for var in ("dte_rms", "order_amplitude", "dynamic_factor"):
         assert np.array_equal(out["serial"][var].values, out["local"][var].values)
-    case = load_case(CASE)
-    one = run_dte(case, 4000 * 2 * np.pi / 60, None, damping=0.02, progress=False, harmonics=10)
+    model = gearsim.load(CASE)
+    api = model.dte_sweep("2000:6000:3 rpm", damping=0.02)
+    assert api.path is None and api.n_failed == 0 and len(api.computed) == 3
+    for var in ("dte_rms", "dte_peak_to_peak", "order_amplitude", "dynamic_factor"):
+        assert np.array_equal(api.dataset[var].values, out["serial"][var].values)
+    assert out["serial"]["speed"].attrs["units"] == "rad/s"
+    back = gearsim.open_result(str(tmp_path / "serial" / "dte_grid.nc"))
+    assert isinstance(back, DTESweepResult)
+    assert np.array_equal(back.dataset["dte_rms"].values, api.dataset["dte_rms"].values)
+    one = model.dte("4000 rpm", damping=0.02, progress=False, harmonics=10)
     s = one.summary("mesh1")
     assert np.isclose(out["serial"]["dte_rms"].values[1, 0], s["dte_rms"], rtol=1e-12)
     assert np.allclose(out["serial"]["order_amplitude"].values[1, 0],

@@ -16,13 +16,13 @@ import os
 import numpy as np
 import pytest
 
+import gearsim
 import gearsim.analyses.runup as runup_mod
-from gearsim.case.loader import load_case
 from gearsim.cli import main
 from gearsim.assembly.reduction import gear_system
-from gearsim.assembly.lti import build_lti_model
+from gearsim.errors import CaseError
 from gearsim.results.io import load_result
-from gearsim.analyses.runup import LinearSweepPhase, RunupInterrupted, run_runup
+from gearsim.analyses.runup import LinearSweepPhase, RunupInterrupted, RunupResult, runup_system
 from solvers.hb import solve_ltv
 from solvers.ode import Phase
 
@@ -35,7 +35,7 @@ SPUR = case_path("spur_pair_involute.toml")
 @pytest.fixture(scope="module")
 def spur():
     """The involute spur pair (rigid gears, 25 teeth) at 150 N m with 5 % modal damping."""
-    return gear_system(build_lti_model(load_case(SPUR)), 8000 / RPM, 150.0, damping=0.05)
+    return gear_system(gearsim.load(SPUR).with_damping(0.05).lti, 8000 / RPM, 150.0)
 
 
 def order1(gs, speed):
@@ -77,8 +77,8 @@ def test_slow_runup_and_rundown_tracks_equal_the_steady_state(spur):
     slow one's): the tolerance is set by the sweep rate."""
     errs = {}
     for (f, t), dur in (((8000, 12000), 0.2), ((12000, 8000), 0.2), ((8000, 12000), 0.05)):
-        r = run_runup(None, f / RPM, t / RPM, dur, system=spur, backend="newmark",
-                      steps_per_period=256, progress=False)
+        r = runup_system(spur, f / RPM, t / RPM, dur, backend="newmark",
+                         steps_per_period=256, progress=False)
         assert r.status == "complete" and r.speed.size == r.n_blocks_total
         rate = (t - f) / RPM / dur
         a = r.amplitude("mesh1", 1)
@@ -95,14 +95,19 @@ def test_slow_runup_and_rundown_tracks_equal_the_steady_state(spur):
     assert errs[(8000, 0.05)] > 2 * errs[(8000, 0.2)]
 
 
-def test_interrupt_keeps_the_partial_result_and_resume_finishes_it(spur, tmp_path):
+def test_interrupt_keeps_the_partial_result_and_resume_finishes_it(tmp_path):
     """Ctrl-C after the second of 8 chunks (a callback raising KeyboardInterrupt, as the
-    integrators' progress hooks do): RunupInterrupted carries the blocks done and the checkpoint
-    holds them; resuming from it gives the tracks of an uninterrupted run exactly (the same
-    chunks are integrated from the same states; 1e-12)."""
-    kw = dict(backend="newmark", steps_per_period=64, chunks=8, progress=False, system=spur)
-    full = run_runup(None, 8000 / RPM, 10000 / RPM, 0.02, **kw)
-    ck = str(tmp_path / "ck.npz")
+    integrators' progress hooks do): RunupInterrupted carries the blocks done and the
+    checkpoint (the sweep engine's part store, one part per chunk) holds them; resuming from it
+    gives the result of an uninterrupted run (without out) bit for bit: the same chunks are
+    integrated from the same states. A resume with other settings is refused, naming what
+    differs; the finished result is written to out, the parts removed, and a resume then reads
+    it back."""
+    model = gearsim.load(SPUR).with_damping(0.05)
+    kw = dict(backend="newmark", steps_per_period=64, chunks=8, progress=False)
+    args = ("8000 rpm", "10000 rpm", "0.02 s", "150 N*m")
+    full = model.runup(*args, **kw)
+    out = str(tmp_path / "ru.nc")
     calls = []
 
     def stop(done, total):
@@ -111,26 +116,39 @@ def test_interrupt_keeps_the_partial_result_and_resume_finishes_it(spur, tmp_pat
             raise KeyboardInterrupt
 
     with pytest.raises(RunupInterrupted) as info:
-        run_runup(None, 8000 / RPM, 10000 / RPM, 0.02, checkpoint=ck, callback=stop, **kw)
+        model.runup(*args, out=out, callback=stop, **kw)
     part = info.value.result
     assert part.status == "interrupted" and 0 < part.speed.size < full.speed.size
     np.testing.assert_array_equal(part.amplitude("mesh1", 1),
                                   full.amplitude("mesh1", 1)[: part.speed.size])
-    assert os.path.isfile(ck)
-    done = run_runup(None, 8000 / RPM, 10000 / RPM, 0.02, checkpoint=ck, resume=True, **kw)
+    parts = sorted(os.listdir(out + ".parts"))
+    assert parts.count("point-0000000.npz") == 1 and "point-0000001.npz" in parts
+    assert not os.path.exists(out)
+    with pytest.raises(CaseError, match="resume=True continues"):
+        model.runup(*args, out=out, **kw)
+    with pytest.raises(CaseError, match="another run-up.*speed_to"):
+        model.runup(args[0], "11000 rpm", *args[2:], out=out, resume=True, **kw)
+    done = model.runup(*args, out=out, resume=True, **kw)
     assert done.status == "complete"
-    np.testing.assert_allclose(done.amplitude("mesh1", 2), full.amplitude("mesh1", 2),
-                               rtol=1e-12)
-    np.testing.assert_allclose(done.speed, full.speed, rtol=1e-12)
-    with pytest.raises(Exception, match="another run-up"):
-        run_runup(None, 8000 / RPM, 11000 / RPM, 0.02, checkpoint=ck, resume=True, **kw)
+    for m in ("tracks", "spectrum", "mean"):
+        np.testing.assert_array_equal(getattr(done, m)["mesh1"], getattr(full, m)["mesh1"])
+    np.testing.assert_array_equal(done.speed, full.speed)
+    assert os.path.isfile(out) and not os.path.exists(out + ".parts")
+    back = model.runup(*args, out=out, resume=True, **kw)
+    np.testing.assert_array_equal(back.tracks["mesh1"], full.tracks["mesh1"])
+    assert isinstance(gearsim.open_result(out), RunupResult)
+    with pytest.raises(CaseError, match="another run-up"):
+        model.runup(args[0], "11000 rpm", *args[2:], out=out, resume=True, **kw)
+    with pytest.raises(CaseError, match="exists"):
+        model.runup(*args, out=out, **kw)
 
 
 def test_cli_runup_json_interrupt_resume_and_errors(tmp_path, capsys, monkeypatch):
-    """gearsim runup --json: tracks of orders 1..3 on every block, the results file reads back
-    with the block speeds; an interrupted run (KeyboardInterrupt after the first chunk) exits
-    130 with the partial result written and the checkpoint kept, refuses to start again without
-    --resume (exit 2, one line), and --resume completes it (checkpoint removed). Bad --from /
+    """gearsim runup --json: tracks of orders 1..3 on every block, exactly those of Model.runup
+    with the same arguments; the results file reads back with the block speeds [rad/s]; an interrupted run (KeyboardInterrupt after the first chunk) exits
+    130 with the partial result written and the checkpoint (runup.nc.parts) kept, refuses to
+    start again without --resume (exit 2, one line), and --resume completes it with the numbers
+    of the uninterrupted run, bit for bit (checkpoint removed). Bad --from /
     --duration: one line, exit 2."""
     out = tmp_path / "ru"
     base = ["runup", SPUR, "--from", "8000rpm", "--to", "9000rpm", "--duration", "0.02s",
@@ -142,32 +160,36 @@ def test_cli_runup_json_interrupt_resume_and_errors(tmp_path, capsys, monkeypatc
     assert len(m["order3_um"]) == d["blocks"]
     ds = load_result(d["files"]["result"])
     assert ds.attrs["kind"] == "runup" and ds.sizes["speed"] == d["blocks"]
-    np.testing.assert_allclose(ds["speed"].values, d["speed_rpm"], rtol=1e-12)
+    assert ds["speed"].attrs["units"] == "rad/s"
+    np.testing.assert_array_equal(ds["speed"].values, d["speed_rad_s"])
     assert os.path.isfile(d["files"]["waterfall_plot"])
-    real = runup_mod.run_runup
+    api = gearsim.load(SPUR).runup("8000rpm", "9000rpm", "0.02s", damping=0.05,
+                                   steps_per_period=64)
+    assert api.to_dict()["meshes"]["mesh1"] == m and api.to_dict()["speed_rad_s"] == d["speed_rad_s"]
+    real = runup_mod.runup_system
 
     def interrupted(*a, **k):
         def stop(done, total):
             raise KeyboardInterrupt
-        return real(*a, callback=stop, **k)
+        return real(*a, **{**k, "callback": stop})
 
-    monkeypatch.setattr(runup_mod, "run_runup", interrupted)
+    monkeypatch.setattr(runup_mod, "runup_system", interrupted)
     assert main(base + ["--overwrite"]) == 130
     err = capsys.readouterr().err
     assert "interrupted" in err and "--resume" in err
     ds = load_result(str(out / "runup.nc"))
     assert ds.attrs["status"] == "interrupted" and 0 < ds.sizes["speed"] < d["blocks"]
-    assert os.path.isfile(out / "runup.checkpoint.npz")
-    monkeypatch.setattr(runup_mod, "run_runup", real)
+    assert os.path.isdir(out / "runup.nc.parts")
+    monkeypatch.setattr(runup_mod, "runup_system", real)
     assert main(base) == 2
     assert "--resume" in capsys.readouterr().err
     assert main(base + ["--resume", "--json"]) == 0
     d2 = json.loads(capsys.readouterr().out)
     assert d2["status"] == "complete" and d2["blocks"] == d["blocks"]
-    np.testing.assert_allclose(d2["meshes"]["mesh1"]["order1_um"], m["order1_um"], rtol=1e-9)
-    assert not os.path.exists(out / "runup.checkpoint.npz")
-    for args, text in ((["--from", "fast"], "--from = fast cannot read"),
-                       (["--duration", "2m"], "--duration = 2m has the wrong unit")):
+    assert d2["meshes"]["mesh1"] == m
+    assert not os.path.exists(out / "runup.nc.parts")
+    for args, text in ((["--from", "fast"], "--from = 'fast' cannot read"),
+                       (["--duration", "2m"], "--duration = '2m' has the wrong unit")):
         bad = list(base)
         i = bad.index(args[0])
         bad[i + 1] = args[1]
