@@ -566,32 +566,6 @@ def solve_dte(gs: GearSystem, *, backend: str = "auto", harmonics: int = 10,
                     "unbalanced_load": gs.unbalanced_load})
 
 
-def run_dte(case_or_model, speed: float | None = None, torque: float | None = None, *,
-            damping: float | None = None, system: GearSystem | None = None, **kw) -> DTEResult:
-    """Lower-level :func:`dte` for code that holds a ``Case`` or ``LTIModel`` (or a prepared
-    ``system``) instead of a :class:`gearsim.Model`; ``damping`` has the one meaning (it
-    replaces ``[damping] modal_ratio``). Speed and torque in SI."""
-    if system is not None:
-        kw.pop("nonlinear", None), kw.pop("rotation_terms", None)
-        kw.pop("samples", None), kw.pop("max_frequency", None)
-        return solve_dte(system, **kw)
-    import dataclasses
-    import os
-
-    from gearsim.assembly.lti import build_lti_model
-    case = getattr(case_or_model, "case", case_or_model)
-    lti = case_or_model if case is not case_or_model else None
-    if damping is not None and damping != case.modal_damping_ratio:
-        case, lti = dataclasses.replace(case, modal_damping_ratio=float(damping)), None
-    src = getattr(case, "source", None)
-    text = ""
-    if src and os.path.isfile(src):
-        with open(src, encoding="utf-8") as fh:
-            text = fh.read()
-    return dte_of_lti(lti if lti is not None else build_lti_model(case), speed, torque,
-                      case_text=text, **kw)
-
-
 def static_mesh_force(gs: GearSystem) -> dict:
     """``W_s`` per mesh: the cycle mean of the quasi-static mesh force (LTV) or the force in
     the static state of the mean system (NLTV) [N]."""
