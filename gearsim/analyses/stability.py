@@ -1,5 +1,10 @@
 """Parametric-resonance stability chart of the LTV gear model over speed and one parameter.
 
+::
+
+    chart = model.stability("14000:26000:41 rpm", {"mesh.stiffness_variation": "0:0.6:7"})
+    chart.regions, chart.summary(), chart.plot_chart()
+
 The time-varying mesh stiffness (Vinayak & Singh 1998, §3.3, eqs. 17, 23: ``Gamma(theta*)``,
 ``h(theta*)``) makes the homogeneous LTV model
 
@@ -10,8 +15,9 @@ combination) its solutions grow without bound unless damping stops them. At each
 grid (speed x parameter) the chart computes the **stability margin** ``max |mu|`` (the largest
 Floquet multiplier over one base period, :func:`solvers.floquet.floquet_ltv`: the monodromy
 matrix with all columns at once, Gauss-Legendre) of the system reduced to the first ``M``
-elastic modes of its mean (:func:`gearsim.analyses.perturbation.modal_projection`; rigid-body modes are
-exactly decoupled, the truncation of higher modes is the approximation, stated in the result).
+elastic modes of its mean (:func:`gearsim.analyses.perturbation.modal_projection`; rigid-body
+modes are exactly decoupled, the truncation of higher modes is the approximation, stated in the
+result).
 
 * The transmission error and the load only force the system: they do not enter its stability
   (the LTV model is linear); a torque axis therefore gives a chart that is constant along it.
@@ -19,29 +25,38 @@ exactly decoupled, the truncation of higher modes is the approximation, stated i
   relative to the case's own: ``K(tau) = <K> + s (K(tau) - <K>)`` (``s = 1`` is the case, ``s =
   0`` the LTI model). Any other parameter is a case field path (:mod:`gearsim.case.fields`):
   ``meshes[0].contact_ratio``, ``meshes[0].damping_ratio``, ``damping.modal_ratio``,
-  ``shafts[0].lateral_stiffness``, ``operating.torque``, ...
+  ``shafts[0].lateral_stiffness``, ``operating.torque``, ...; each point edits the parsed case
+  at that path and validates it again.
 * Points run through :func:`gearsim.jobs.run_sweep` (serial, local processes, Dask; checkpoints
   and resume). Each worker builds the reduced system once per parameter value; the speed only
   sets ``Omega`` (the stiffness samples are functions of the mesh phase).
 * **Regions**: connected components (8-neighbour) of the unstable set ``max |mu| > 1 + tol``,
   each labelled by the nearest resonance condition of the LTI modes at the component's lowest
   parameter row (primary ``2 f_i / k``, combination ``(f_i + f_j)/k``, ``k = 1..3``, among the
-  conditions with a first-order coupling, :mod:`gearsim.analyses.perturbation`); ``f_base = speed x
-  teeth`` for one mesh.
+  conditions with a first-order coupling, :mod:`gearsim.analyses.perturbation`); ``f_base =
+  speed x teeth / (2 pi)`` for one mesh.
+
+Everything is in SI: speeds in rad/s (the ``speed`` coordinate), frequencies in Hz, the
+parameter in the SI unit of its field; rpm appears only on plot axes.
 """
 
 from __future__ import annotations
 
-import functools
+import collections
+import hashlib
+import json
 import math
 import os
-import re
+import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from gearsim.case.fields import MISSING, get_field, set_fields
+from gearsim.case.units import KINDS, as_si_range, parse_quantity, ureg
 from gearsim.errors import CaseError
-from gearsim.jobs.grid import Axis, Grid, parse_axis
+from gearsim.jobs.grid import Axis, Grid
+from gearsim.results.base import Result, new_axes
 
 VARIATION = "mesh.stiffness_variation"
 SPEED = "speed"
@@ -50,129 +65,203 @@ DEFAULT_PARAMETER_POINTS = 11
 #: Default modal basis: elastic modes below this multiple of the highest base frequency.
 MODE_CUTOFF = 2.0
 MAX_DEFAULT_MODES = 30
-_NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
-_TWO_PART = re.compile(rf"^\s*({_NUM})\s*:\s*({_NUM})\s*([A-Za-z/][A-Za-z0-9/*^ ]*)?\s*$")
+RPM = 2 * math.pi / 60.0          # rad/s per rpm (plot axes only)
 
 
 # ----------------------------------------------------------------------------- axes
-def with_default_count(spec: str, n: int) -> str:
-    """``A:B[unit]`` -> ``A:B:n[unit]`` (anything else unchanged)."""
-    m = _TWO_PART.match(spec)
-    if m:
-        return f"{m.group(1)}:{m.group(2)}:{n}{m.group(3) or ''}"
-    return spec
-
-
-def speed_axis(text: str, n_default: int = DEFAULT_SPEED_POINTS) -> Axis:
-    """``--speed A:B[:N][unit]`` (or ``V1,V2,...[unit]``) as the ``speed`` axis (unit default
-    rpm; ``N`` default 61).
+def speed_values(speed, n_default: int = DEFAULT_SPEED_POINTS) -> np.ndarray:
+    """The chart's input speeds [rad/s], increasing, from a range argument
+    (:func:`gearsim.case.units.as_si_range`; ``"A:B rpm"`` gives ``n_default`` points).
 
     Raises
     ------
     CaseError
-        For bad syntax, a unit that is not a speed, or a speed that is not positive.
+        For a bad range, a unit that is not a speed, or a speed that is not positive (the mesh
+        phase must advance).
     """
-    from gearsim.case.units import to_si
-    _, values, unit = parse_axis(f"{SPEED}={with_default_count(text, n_default)}", "--speed")
-    unit = unit or "rpm"
+    values = np.unique(as_si_range(speed, "speed", "speed", n_default=n_default, positive=True))
+    return values
+
+
+@dataclass(frozen=True)
+class CaseField:
+    """A case field swept as the chart's parameter: its path and how a value is written.
+
+    ``kind`` is ``"quantity"`` (written ``"<value> <unit>"`` with ``unit`` the SI unit),
+    ``"integer"`` or ``"number"``.
+    """
+
+    path: str
+    unit: str
+    kind: str
+
+    def case_value(self, value: float):
+        """The value as the case holds it (a pint string for a quantity)."""
+        if self.kind == "quantity":
+            return f"{float(value)!r} {self.unit}"
+        if self.kind == "integer":
+            return int(round(value))
+        return float(value)
+
+
+def _quantity_kind(unit_text: str, path: str) -> str:
+    """The :data:`gearsim.case.units.KINDS` entry of a unit (``"N/(mm*um)"`` ->
+    ``stiffness_per_length``); radian-free kinds preferred unless the unit names ``rad``."""
     try:
-        to_si(f"1 {unit}", "speed")
-    except ValueError:
-        raise CaseError(f"--speed {text}: {unit!r} is not a speed unit; use rpm or rad/s, "
-                        f"e.g. 1000:10000rpm") from None
-    if np.any(values <= 0):
-        raise CaseError(f"--speed {text}: speeds must be positive (the mesh phase must advance)")
-    return Axis(SPEED, tuple(np.sort(values)), unit)
+        dim = ureg.Quantity(1.0, unit_text).dimensionality
+    except Exception:
+        raise CaseError(f"vary {path}: {unit_text!r} is not a unit") from None
+    found = [k for k, (u, _) in KINDS.items() if ureg.Quantity(1.0, u).dimensionality == dim]
+    if not found:
+        raise CaseError(f"vary {path}: the unit {unit_text!r} is not one gearsim reads")
+    wants_rad = "rad" in unit_text
+    same = [k for k in found if ("rad" in KINDS[k][0]) == wants_rad]
+    return (same or found)[0]
 
 
-def parameter_axis(raw: dict, text: str | None, n_default: int = DEFAULT_PARAMETER_POINTS):
-    """``--vary PATH=A:B[:N][unit]`` as an axis and its case field (``None`` for
-    ``mesh.stiffness_variation`` or when no ``--vary`` is given: then ``s = 1`` only).
+def _range_unit(spec) -> str | None:
+    """The unit written in a range argument (``"0.5:2:11 GN/m^2"`` -> ``GN/m^2``), if any."""
+    if hasattr(spec, "units"):
+        return str(spec.units)
+    if isinstance(spec, str):
+        last = spec.replace(",", ":").split(":")[-1].strip()
+        try:
+            q = parse_quantity(last)
+        except ValueError:
+            return None
+        return None if q.dimensionless else str(q.units)
+    return None
+
+
+def parameter_values(raw: dict, vary, n_default: int = DEFAULT_PARAMETER_POINTS):
+    """The chart's parameter axis from ``vary`` (``{name: range}``, one entry, or None).
+
+    Returns
+    -------
+    axis : Axis
+        Named by the parameter, values in SI (``mesh.stiffness_variation = 1`` only when
+        ``vary`` is None).
+    field : CaseField or None
+        The case field swept (None for ``mesh.stiffness_variation``).
 
     Raises
     ------
     CaseError
-        For a bad path or values (``mesh.stiffness_variation`` must be >= 0, without unit).
+        For a bad path or values (``mesh.stiffness_variation`` must be >= 0 and is a plain
+        factor; a field must hold a number or a quantity).
     """
-    from gearsim.analyses.study import study_grid
-    if text is None:
+    if vary is None:
         return Axis(VARIATION, (1.0,), ""), None
-    if "=" not in text:
-        raise CaseError(f"--vary {text}: no '='; write PATH=START:STOP[:N][unit], e.g. "
-                        f"{VARIATION}=0:0.5 or meshes[0].contact_ratio=1.2:1.8:7")
-    path, spec = (s.strip() for s in text.split("=", 1))
-    spec = with_default_count(spec, n_default)
+    if not isinstance(vary, dict) or len(vary) != 1:
+        raise CaseError(f"vary = {vary!r}: give one parameter and its range, e.g. "
+                        f"{{{VARIATION!r}: '0:0.5:11'}} or "
+                        f"{{'meshes[0].contact_ratio': '1.2:1.8:7'}}")
+    (path, spec), = vary.items()
+    name = f"vary[{path!r}]"
     if path == VARIATION:
-        _, values, unit = parse_axis(f"{path}={spec}", "--vary")
-        if unit:
-            raise CaseError(f"--vary {text}: {VARIATION} is a plain factor (1 = the case's own "
-                            f"variation); give it without a unit")
+        if _range_unit(spec):
+            raise CaseError(f"{name} = {spec!r}: {VARIATION} is a plain factor (1 = the case's "
+                            f"own variation); give it without a unit")
+        values = as_si_range(spec, "dimensionless", name, n_default=n_default)
         if np.any(values < 0):
-            raise CaseError(f"--vary {text}: {VARIATION} must be >= 0 (0 = LTI, 1 = the case)")
-        return Axis(VARIATION, tuple(np.sort(values)), ""), None
-    grid, fields = study_grid(raw, [f"{path}={spec}"])
-    a = grid.axes[0]
-    return Axis(a.name, tuple(np.sort(a.values)), a.unit), fields[0]
+            raise CaseError(f"{name} = {spec!r}: {VARIATION} must be >= 0 (0 = LTI, 1 = the "
+                            f"case)")
+        return Axis(VARIATION, tuple(np.unique(values)), ""), None
+    current = get_field(raw, path, option="vary")
+    shown = f"{name}: {path} = {current!r}"
+    if isinstance(current, (dict, list)):
+        raise CaseError(f"{name}: {path} is a {'table' if isinstance(current, dict) else 'list'}"
+                        f"; address one number or quantity inside it")
+    if isinstance(current, bool):
+        raise CaseError(f"{shown} is true/false; only numbers and quantities can be varied")
+    unit = _range_unit(spec)
+    if isinstance(current, str) or (current is MISSING and unit):
+        if isinstance(current, str):
+            try:
+                q = parse_quantity(current)
+            except ValueError:
+                raise CaseError(f"{shown} is text, not a quantity; only numbers and "
+                                f"quantities can be varied") from None
+            unit_text = str(q.units)
+        else:
+            unit_text = unit
+        kind = _quantity_kind(unit_text, path)
+        values = as_si_range(spec, kind, name, n_default=n_default)
+        fld = CaseField(path, KINDS[kind][0], "quantity")
+    elif isinstance(current, (int, float)) or current is MISSING:
+        if unit:
+            raise CaseError(f"{shown} is a plain number in the case; give the values without "
+                            f"a unit")
+        values = as_si_range(spec, "dimensionless", name, n_default=n_default)
+        integral = bool(np.all(values == np.round(values)))
+        if isinstance(current, int) and not integral:
+            raise CaseError(f"{shown} is a whole number; the values {spec!r} are not")
+        fld = CaseField(path, "", "integer" if isinstance(current, int) else "number")
+    else:
+        raise CaseError(f"{shown} cannot be varied (a {type(current).__name__})")
+    return Axis(path, tuple(np.unique(values)), fld.unit), fld
 
 
 # ----------------------------------------------------------------------------- points
-@functools.lru_cache(maxsize=8)
-def _built(case_text: str, source, fld, value: float, samples: int):
-    """(Model, PeriodicSystem at 1 rad/s input speed) of the case at a parameter value (cached
-    per process: a worker builds each parameter row once)."""
-    from gearsim.case.loader import loads_case
-    from gearsim.assembly.lti import build_lti_model
-    from gearsim.assembly.periodic import build_periodic_system
-    if fld is not None:
-        import tomllib
-        from gearsim.case.fields import set_fields
-        from gearsim.case.tomlwrite import dumps
-        case_text = dumps(set_fields(tomllib.loads(case_text), {fld.path: fld.toml_value(value)}))
-    model = build_lti_model(loads_case(case_text, source=source))
-    system = build_periodic_system(model, speed=1.0, torque=0.0, samples=samples,
-                                   include=("stiffness_variation",))
-    if not system.info["mesh_harmonics"]:
-        raise CaseError("no mesh has tooth counts, so nothing varies over a mesh cycle: give "
-                        "meshes[i].teeth = [z1, z2] and contact_ratio (line meshes) or use "
-                        "model = \"involute\"")
-    return model, system
+_CACHE: collections.OrderedDict = collections.OrderedDict()
+_CACHE_SIZE = 8
 
 
-@functools.lru_cache(maxsize=8)
-def _projection(case_text: str, source, fld, value: float, n_modes, samples: int):
-    """(ModalProjection, base omega per rad/s of input speed, info) at a parameter value."""
-    from gearsim.analyses.perturbation import modal_projection
-    model, system = _built(case_text, source, fld, value, samples)
-    proj = modal_projection(system, n_modes, free_dofs=model.free_dofs)
-    return proj, float(system.omega), system.info
+def _cached(key, make):
+    """A small per-process cache (a worker builds each parameter row once)."""
+    if key in _CACHE:
+        _CACHE.move_to_end(key)
+        return _CACHE[key]
+    value = make()
+    _CACHE[key] = value
+    while len(_CACHE) > _CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return value
+
+
+def _case_raw(raw: dict, fld: CaseField | None, value: float) -> dict:
+    """The parsed case with the swept field set (a missing ``[damping]``/``[operating]``
+    table is created, as :meth:`gearsim.model.Model.with_changes` does)."""
+    if fld is None:
+        return raw
+    head = fld.path.split(".", 1)[0]
+    if head in ("damping", "operating") and head not in raw:
+        raw = dict(raw, **{head: {}})
+    return set_fields(raw, {fld.path: fld.case_value(value)}, option="vary")
+
+
+def case_key(raw: dict) -> str:
+    """A hash of a parsed case (the cache key of its built systems)."""
+    return hashlib.sha256(json.dumps(raw, sort_keys=True, default=str).encode()).hexdigest()
 
 
 @dataclass(frozen=True)
 class StabilityPoint:
-    """Point function of the chart (picklable: plain fields only).
+    """Point function of the chart (picklable: the parsed case and plain fields).
 
-    A point is ``{parameter: value, "speed": value}`` (speed in ``speed_unit``). Outputs:
-    ``max_multiplier`` (``max |mu|``), ``growth_rate`` (``log max|mu| / T`` [1/s]),
-    ``multiplier_angle`` (argument of the dominant multiplier in ``[0, pi]``: ``pi`` for a
-    period-doubling (odd-order primary) region, 0 for an even-order one), ``base_frequency_hz``
-    and ``frequency_hz`` (the kept LTI modes).
+    A point is ``{parameter: value, "speed": value [rad/s]}``. Outputs: ``max_multiplier``
+    (``max |mu|``), ``growth_rate`` (``log max|mu| / T`` [1/s]), ``multiplier_angle``
+    (argument of the dominant multiplier in ``[0, pi]``: ``pi`` for a period-doubling
+    (odd-order primary) region, 0 for an even-order one), ``base_frequency`` [Hz] and
+    ``natural_frequency`` [Hz] (the kept LTI modes, dimension ``mode``).
     """
 
-    case_text: str
+    raw: dict = field(compare=False, repr=False)
     source: str | None
+    key: str
     parameter: str
-    field: object        # StudyField or None
-    speed_unit: str
+    field: CaseField | None
     n_modes: int
     samples: int = 32
 
-    dims = {"frequency_hz": ("mode",)}
+    dims = {"natural_frequency": ("mode",)}
     var_attrs = {
         "max_multiplier": {"units": "1", "long_name": "stability margin max |Floquet multiplier|"},
         "growth_rate": {"units": "1/s", "long_name": "largest Floquet exponent real part"},
         "multiplier_angle": {"units": "rad", "long_name": "argument of the dominant multiplier"},
-        "base_frequency_hz": {"units": "Hz", "long_name": "base (mesh) frequency"},
-        "frequency_hz": {"units": "Hz", "long_name": "natural frequency of the kept LTI mode"}}
+        "base_frequency": {"units": "Hz", "long_name": "base (mesh) frequency"},
+        "natural_frequency": {"units": "Hz", "long_name": "natural frequency of the kept LTI "
+                                                          "mode (eq. 45)"}}
 
     @property
     def coords(self) -> dict:
@@ -181,23 +270,37 @@ class StabilityPoint:
 
     @property
     def sweep_id(self) -> str:
-        """What this point function computes (checked on resume)."""
+        """What this point function computes (checked on resume; the case is hashed apart)."""
         f = self.field
         fd = f"{f.path}[{f.kind} {f.unit}]".replace(" ]", "]") if f is not None else "-"
-        return (f"gearsim.analyses.stability.StabilityPoint(parameter={self.parameter}, field={fd}, "
-                f"speed_unit={self.speed_unit}, n_modes={self.n_modes}, samples={self.samples})")
+        return (f"gearsim.analyses.stability.StabilityPoint(parameter={self.parameter}, "
+                f"field={fd}, speed_unit=rad/s, n_modes={self.n_modes}, "
+                f"samples={self.samples})")
 
-    def projection(self, value: float):
-        """``(ModalProjection, base omega per rad/s, info)`` at a parameter value; for
-        ``mesh.stiffness_variation`` the case's own (the scale is applied in :meth:`system`)."""
+    def built(self, value: float):
+        """(LTIModel, PeriodicSystem at 1 rad/s input speed) at a parameter value."""
         v = 0.0 if self.field is None else float(value)
-        return _projection(self.case_text, self.source, self.field, v, self.n_modes,
-                           self.samples)
+        return _cached(("built", self.key, self.field, v, self.samples),
+                       lambda: _build(self.raw, self.source, self.field, v, self.samples))
+
+    def projection(self, value: float, all_modes: bool = False):
+        """``(ModalProjection, base omega per rad/s of input speed, info)`` at a parameter
+        value on the first ``n_modes`` elastic modes (every one with ``all_modes``); for
+        ``mesh.stiffness_variation`` the case's own (the scale is applied in
+        :meth:`system`)."""
+        v = 0.0 if self.field is None else float(value)
+        n = None if all_modes else self.n_modes
+
+        def make():
+            from gearsim.analyses.perturbation import modal_projection
+            lti, system = self.built(v)
+            proj = modal_projection(system, n, free_dofs=lti.free_dofs)
+            return proj, float(system.omega), system.info
+        return _cached(("projection", self.key, self.field, v, n, self.samples), make)
 
     def base_omega(self, speed: float, value: float) -> float:
-        """Base angular frequency [rad/s] at ``speed`` (in ``speed_unit``)."""
-        from gearsim.case.units import to_si
-        return to_si(f"{float(speed)!r} {self.speed_unit}", "speed") * self.projection(value)[1]
+        """Base angular frequency [rad/s] at input ``speed`` [rad/s]."""
+        return float(speed) * self.projection(value)[1]
 
     def system(self, point: dict):
         """The reduced homogeneous PeriodicSystem at a point."""
@@ -216,8 +319,22 @@ class StabilityPoint:
         freq[:proj.n_modes] = proj.frequencies_hz
         return {"max_multiplier": res.max_abs, "growth_rate": res.max_real_exponent,
                 "multiplier_angle": float(abs(np.angle(mu))),
-                "base_frequency_hz": self.base_omega(point[SPEED], value) / (2 * math.pi),
-                "frequency_hz": freq}
+                "base_frequency": self.base_omega(point[SPEED], value) / (2 * math.pi),
+                "natural_frequency": freq}
+
+
+def _build(raw, source, fld, value, samples):
+    from gearsim.assembly.lti import build_lti_model
+    from gearsim.assembly.periodic import build_periodic_system
+    from gearsim.case.loader import load_case_dict
+    lti = build_lti_model(load_case_dict(_case_raw(raw, fld, value), source))
+    system = build_periodic_system(lti, speed=1.0, torque=0.0, samples=samples,
+                                   include=("stiffness_variation",))
+    if not system.info["mesh_harmonics"]:
+        raise CaseError("no mesh has tooth counts, so nothing varies over a mesh cycle: give "
+                        "meshes[i].teeth = [z1, z2] and contact_ratio (line meshes) or use "
+                        "model = \"involute\"")
+    return lti, system
 
 
 # ----------------------------------------------------------------------------- regions
@@ -230,9 +347,9 @@ class Region:
     kind: str                       # "primary", "sum" or "unknown"
     modes: tuple
     order: int
-    speed_range: tuple              # sampled speeds (speed unit)
+    speed_range: tuple              # sampled speeds [rad/s]
     parameter_range: tuple
-    predicted_speed: float          # the condition's speed at the root row (speed unit)
+    predicted_speed: float          # the condition's speed at the root row [rad/s]
     n_points: int
     max_multiplier: float
     label: str
@@ -246,6 +363,14 @@ class Region:
                 "parameter_range": list(self.parameter_range),
                 "predicted_speed": self.predicted_speed, "n_points": self.n_points,
                 "max_multiplier": self.max_multiplier, "conditions": list(self.conditions)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Region":
+        """Inverse of :meth:`to_dict`."""
+        return cls(int(d["id"]), d["condition"], d["kind"], tuple(d["modes"]), int(d["order"]),
+                   tuple(d["speed_range"]), tuple(d["parameter_range"]),
+                   float(d["predicted_speed"]), int(d["n_points"]), float(d["max_multiplier"]),
+                   d["label"], list(d["conditions"]))
 
 
 def _expected_angle(e) -> float:
@@ -265,7 +390,7 @@ def find_regions(unstable: np.ndarray, speeds: np.ndarray, params: np.ndarray,
         ``row -> list of (InstabilityEstimate, damped first-order half-width [Hz] at that
         row)``: the candidate conditions.
     speed_per_hz : float
-        Speed (speed unit) per Hz of base frequency.
+        Speed [rad/s] per Hz of base frequency.
     margin, angle : arrays like ``unstable``
         ``max |mu|`` and the dominant multiplier's argument.
     """
@@ -320,54 +445,61 @@ def find_regions(unstable: np.ndarray, speeds: np.ndarray, params: np.ndarray,
 
 
 # ----------------------------------------------------------------------------- the chart
-@dataclass
-class StabilityChart:
+@dataclass(repr=False)
+class StabilityChart(Result):
     """A computed chart: the sweep result, its unstable regions and the first-order estimates.
 
     Attributes
     ----------
     dataset : xarray.Dataset
-        Dimensions ``(parameter, speed[, mode])``; variables of :class:`StabilityPoint`.
+        Dimensions ``(parameter, speed[, mode])``: ``speed`` [rad/s], the parameter in SI;
+        variables of :class:`StabilityPoint` plus the sweep engine's ``status``/``reason``.
     parameter : str
-    speed_unit, parameter_unit : str
+        ``mesh.stiffness_variation`` or a case field path.
+    parameter_unit : str
+        SI unit of the parameter ("" for plain numbers).
     tol : float
         A point is unstable when ``max |mu| > 1 + tol``.
     regions : list of Region
-    estimates : list of list of (InstabilityEstimate, half-width Hz)
-        Per parameter row, the first-order conditions of orders 1..3 in the speed range.
+    estimates : list of list of (InstabilityEstimate, half-width Hz), or None
+        Per parameter row, the first-order conditions of the requested orders in the speed
+        range (None when not computed, or for a chart read back from a file).
     n_modes : int
     mode_numbers : (n_modes,) int array
     mode_labels : dict
-        ``{mode number: label}`` from ``gearsim modal`` of the case.
+        ``{mode number: label}`` of the case's LTI modes (:func:`gearsim.analyses.modal`).
     speed_per_hz : float
-        Speed (speed unit) per Hz of base frequency (``60 / teeth`` for rpm and one mesh).
-    path : str
-        The result file.
+        Input speed [rad/s] per Hz of base frequency (``2 pi / teeth`` for one mesh).
+    path : str or None
+        The result file (``out``), if one was written.
+    computed, reused : int
+        Points computed by this call, and taken from an earlier run (resume).
     """
+
+    kind = "stability_chart"
 
     dataset: object
     parameter: str
-    speed_unit: str
     parameter_unit: str
     tol: float
     regions: list
-    estimates: list
+    estimates: list | None
     n_modes: int
     mode_numbers: np.ndarray
     mode_labels: dict
     speed_per_hz: float
-    path: str
+    path: str | None = None
     computed: int = 0
     reused: int = 0
 
     @property
     def speeds(self) -> np.ndarray:
-        """Speed values (speed unit)."""
+        """Input speeds [rad/s]."""
         return np.asarray(self.dataset[SPEED].values, dtype=float)
 
     @property
     def parameters(self) -> np.ndarray:
-        """Parameter values."""
+        """Parameter values (SI)."""
         return np.asarray(self.dataset[self.parameter].values, dtype=float)
 
     @property
@@ -380,28 +512,106 @@ class StabilityChart:
         """Unstable points (n_parameter, n_speed)."""
         return np.nan_to_num(self.margin, nan=0.0) > 1.0 + self.tol
 
-    def to_dict(self) -> dict:
-        """JSON-able summary: the grid, the modes, the regions."""
+    # ------------------------------------------------------------ Result protocol
+    def to_dataset(self):
+        """The sweep dataset with the chart's settings, modes and regions in attributes
+        (``regions``, ``mode_labels``: JSON)."""
+        ds = self.dataset.copy()
+        ds.attrs.update({
+            "gearsim_result": self.kind, "parameter": self.parameter,
+            "parameter_unit": self.parameter_unit, "tol": float(self.tol),
+            "n_modes": int(self.n_modes),
+            "mode_numbers": json.dumps([int(m) for m in self.mode_numbers]),
+            "mode_labels": json.dumps({str(k): v for k, v in self.mode_labels.items()}),
+            "input_speed_per_base_hz": float(self.speed_per_hz),
+            "regions": json.dumps([r.to_dict() for r in self.regions])})
+        return ds
+
+    @classmethod
+    def from_dataset(cls, ds) -> "StabilityChart":
+        """The chart of a saved result (regions as found; first-order estimates are not
+        stored: ``estimates`` is None)."""
+        a = ds.attrs
+        return cls(ds, a["parameter"], a.get("parameter_unit", ""), float(a["tol"]),
+                   [Region.from_dict(d) for d in json.loads(a.get("regions", "[]"))], None,
+                   int(a["n_modes"]), np.asarray(json.loads(a["mode_numbers"]), dtype=int),
+                   {int(k): v for k, v in json.loads(a.get("mode_labels", "{}")).items()},
+                   float(a["input_speed_per_base_hz"]))
+
+    def summary(self) -> dict:
+        """The grid, the modal basis and the regions (speeds in rad/s, SI parameter)."""
         ds = self.dataset
+        margin = np.nan_to_num(self.margin, nan=0.0)
         return {"case": ds.attrs.get("case_name", ""), "result": self.path,
                 "parameter": self.parameter, "parameter_unit": self.parameter_unit,
                 "parameter_values": [float(v) for v in self.parameters],
-                "speed_unit": self.speed_unit,
-                "speed_range": [float(self.speeds.min()), float(self.speeds.max())],
+                "speed_min_rad_s": float(self.speeds.min()),
+                "speed_max_rad_s": float(self.speeds.max()),
                 "n_speeds": int(self.speeds.size), "tol": self.tol,
-                "modal_basis": {"n_modes": self.n_modes,
+                "n_modes": int(self.n_modes),
+                "modal_basis": {"n_modes": int(self.n_modes),
                                 "modes": [int(m) for m in self.mode_numbers],
                                 "note": "Floquet on the first n_modes elastic LTI modes (rigid-"
                                         "body modes exactly decoupled; higher modes truncated)"},
-                "speed_per_base_hz": self.speed_per_hz,
+                "input_speed_per_base_hz_rad_s": float(self.speed_per_hz),
+                "max_multiplier": float(margin.max()),
                 "n_unstable_points": int(self.unstable.sum()),
                 "n_failed": int((ds["status"].values != "ok").sum()),
+                "n_regions": len(self.regions),
                 "regions": [r.to_dict() for r in self.regions]}
 
-    def plot(self, path: str, first_order: bool = True, title: str | None = None) -> str:
-        """Write the chart as a PNG: ``max |mu|`` on the unstable points, region outlines and
-        labels, and (for ``mesh.stiffness_variation``) the first-order boundaries dashed."""
-        return plot_chart(self, path, first_order=first_order, title=title)
+    # ------------------------------------------------------------------- plot
+    def plot_chart(self, ax=None, first_order: bool = True, title: str | None = None):
+        """Draw the chart on ``ax`` (or a new figure) and return the axes: ``log10 max|mu|`` on
+        the unstable points, region outlines and labels, and (for ``mesh.stiffness_variation``,
+        when the estimates are known) the first-order boundaries dashed. Speeds in rpm."""
+        ax = new_axes(ax, figsize=(8.0, 4.8))
+        sp, pv = self.speeds / RPM, self.parameters
+        unst = self.unstable
+        if pv.size > 1:
+            z = np.where(unst, np.log10(np.maximum(self.margin, 1.0)), np.nan)
+            mesh = ax.pcolormesh(sp, pv, z, shading="nearest", cmap="Reds", vmin=0.0)
+            ax.figure.colorbar(mesh, ax=ax, label="log10 max|mu| (unstable points)")
+            if unst.any() and min(unst.shape) >= 2:
+                ax.contour(sp, pv, unst.astype(float), levels=[0.5], colors="k",
+                           linewidths=0.7)
+        else:
+            ax.plot(sp, self.margin[0], "k.-", lw=0.8)
+            ax.axhline(1.0 + self.tol, color="r", lw=0.6)
+            ax.set_ylabel("max |mu|")
+        per_hz_rpm = self.speed_per_hz / RPM
+        if first_order and self.estimates and self.parameter == VARIATION and pv.size > 1:
+            s = np.linspace(0.0, pv.max(), 80)
+            seen = set()
+            for row in self.estimates:
+                for e, _w in row:
+                    if e.name in seen or e.threshold >= pv.max():
+                        continue
+                    seen.add(e.name)
+                    b = [e.boundaries_hz(x) for x in s]
+                    ok = np.array([x is not None for x in b])
+                    lo = np.array([x[0] if x else np.nan for x in b]) * per_hz_rpm
+                    hi = np.array([x[1] if x else np.nan for x in b]) * per_hz_rpm
+                    ax.plot(lo[ok], s[ok], "--", color="0.35", lw=0.6)
+                    ax.plot(hi[ok], s[ok], "--", color="0.35", lw=0.6)
+        dp = np.diff(pv).min() if pv.size > 1 else 0.0
+        for r in self.regions:            # under the tip of each region
+            x = 0.5 * (r.speed_range[0] + r.speed_range[1]) / RPM
+            y = r.parameter_range[0] - 0.6 * dp if pv.size > 1 else 1.0 + self.tol
+            ax.annotate(r.condition or "?", (x, y), fontsize=6, ha="center", va="top",
+                        rotation=90 if pv.size > 1 else 0, color="navy")
+        ax.set_xlim(sp.min(), sp.max())
+        ax.set_xlabel("input speed [rpm]")
+        if pv.size > 1:
+            unit = f" [{self.parameter_unit}]" if self.parameter_unit else ""
+            ax.set_ylabel(self.parameter + unit)
+        ax.set_title(title or f"{self.dataset.attrs.get('case_name', '')}: parametric "
+                     f"stability ({self.n_modes} modes; dashed: first order)", fontsize=9)
+        return ax
+
+    def plot(self, ax=None, **kw):
+        """:meth:`plot_chart`."""
+        return self.plot_chart(ax=ax, **kw)
 
 
 def default_modes(projection, top_base_hz: float, cutoff: float = MODE_CUTOFF,
@@ -413,88 +623,132 @@ def default_modes(projection, top_base_hz: float, cutoff: float = MODE_CUTOFF,
     return max(1, min(cap, n))
 
 
-def stability_chart(case_path: str, speed: Axis, parameter: Axis | None = None, fld=None, *,
-                    out: str, n_modes: int | None = None, samples: int = 32,
-                    tol: float = 1e-6, orders=(1, 2, 3), executor="serial",
-                    workers: int | None = None, scheduler: str | None = None,
-                    resume: bool = False, overwrite: bool = False, retry_failed: bool = False,
-                    keep_parts: bool = False, progress=None) -> StabilityChart:
-    """Compute the stability chart of a case over speed x one parameter.
+def _check_settings(modes, samples, tol, orders, resume, retry_failed, out):
+    """One-line errors for the chart's settings (named as the arguments)."""
+    if modes is not None and (isinstance(modes, bool) or not isinstance(modes, (int, np.integer))
+                              or modes < 1):
+        raise CaseError(f"modes = {modes!r}: must be a whole number >= 1")
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) \
+            or not 8 <= samples <= 4096:
+        raise CaseError(f"samples = {samples!r}: must be a whole number between 8 and 4096")
+    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not 0 < tol < 1:
+        raise CaseError(f"tol = {tol!r}: must be in (0, 1), e.g. 1e-6")
+    try:
+        orders = tuple(int(k) for k in orders)
+    except (TypeError, ValueError):
+        raise CaseError(f"orders = {orders!r}: give whole numbers >= 1, e.g. (1, 2, 3)") from None
+    if not orders or min(orders) < 1:
+        raise CaseError(f"orders = {orders!r}: give whole numbers >= 1, e.g. (1, 2, 3)")
+    if retry_failed and not resume:
+        raise CaseError("retry_failed applies with resume only")
+    if resume and out is None:
+        raise CaseError("resume: give out, the result file of the chart to continue")
+    return orders
+
+
+def stability(model, speed, vary=None, *, damping=None, modes: int | None = None,
+              samples: int = 32, tol: float = 1e-6, orders=(1, 2, 3), first_order: bool = True,
+              progress=None, out=None, resume: bool = False, overwrite: bool = False,
+              retry_failed: bool = False, executor="serial", workers: int | None = None,
+              scheduler: str | None = None) -> StabilityChart:
+    """Parametric-resonance stability chart over input speed x one parameter.
 
     Parameters
     ----------
-    case_path : str
-        TOML case with a time-varying mesh (tooth counts and ``contact_ratio`` on a line mesh,
-        or an involute mesh).
-    speed : Axis
-        :func:`speed_axis`.
-    parameter, fld : Axis, StudyField or None
-        :func:`parameter_axis` (default ``mesh.stiffness_variation = 1``).
-    out : str
-        Result file (netCDF); checkpoints in ``out.parts``.
-    n_modes : int, optional
-        Modal basis (default :func:`default_modes`).
+    model : gearsim.Model
+        A case with a time-varying mesh (tooth counts and ``contact_ratio`` on a line mesh, or
+        an involute mesh).
+    speed : str, array or pint quantity
+        Input speeds: ``"14000:26000:41 rpm"`` (``"A:B rpm"``: 61 points), ``"1000,2000 rpm"``
+        or SI values [rad/s]; positive.
+    vary : dict, optional
+        The second axis, ``{parameter: range}`` (``"A:B"`` gives 11 values):
+        ``{"mesh.stiffness_variation": "0:2:21"}`` scales the fluctuating part of the mesh
+        stiffness, ``K(tau) = <K> + s (K(tau) - <K>)`` (``s = 1`` is the case, 0 the LTI model);
+        or a case field path, ``{"meshes[0].stiffness_per_length": "0.5:2:11 GN/m^2"}``,
+        ``{"meshes[0].damping_ratio": [0, 0.01, 0.03]}`` (values in SI, or with a unit).
+        Default: the case as it is (``s = 1``), a chart over speed only.
+    damping : float, optional
+        Modal damping ratio of every elastic mode, replacing the case's ``[damping]
+        modal_ratio`` (``model.with_damping(damping)``; mesh damping of eq. 35 unchanged).
+    modes : int, optional
+        Floquet on the first ``modes`` elastic LTI modes (default :func:`default_modes`: those
+        below twice the highest base frequency, at most 30).
     samples : int
-        Stiffness samples per cycle of the fastest mesh.
+        Stiffness samples per cycle of the fastest mesh (8..4096).
     tol : float
         Unstable when ``max |mu| > 1 + tol`` (undamped modes sit on the unit circle to
         round-off).
     orders : iterable of int
-        Harmonics of the base frequency considered for labels (``k = 1..3``).
-    executor, workers, scheduler, resume, overwrite, retry_failed, keep_parts, progress
-        As :func:`gearsim.jobs.run_sweep`.
+        Harmonics ``k`` of the base frequency considered for the first-order estimates and the
+        region labels.
+    first_order : bool
+        Compute the first-order estimates (:mod:`gearsim.analyses.perturbation`) and label the
+        regions by them; without, regions are unlabelled.
+    progress, out, resume, overwrite, retry_failed, executor, workers, scheduler
+        The sweep engine's (:func:`gearsim.jobs.run_sweep`): ``out`` is the result file
+        (netCDF; checkpoints in ``out.parts``, resumable); without it the chart stays in memory
+        (checkpoints in a temporary folder, removed).
+
+    Returns
+    -------
+    StabilityChart
 
     Raises
     ------
     CaseError
-        Bad case or values (checked at both ends of the parameter range first).
+        Bad arguments or case values (the case is built at both ends of the parameter range
+        first), or a case without a mesh cycle.
     """
-    from gearsim.case.loader import load_case
     from gearsim.analyses.modal import run_modal
     from gearsim.jobs import run_sweep
-    if parameter is None:
-        parameter = Axis(VARIATION, (1.0,), "")
-    if not (isinstance(tol, float) and tol > 0):
-        raise CaseError(f"--tol {tol!r}: must be a positive number (e.g. 1e-6)")
-    case = load_case(case_path)
-    with open(case_path, "rb") as fh:
-        text = fh.read().decode("utf-8")
-    source = os.path.abspath(case_path)
-    probe = StabilityPoint(text, source, parameter.name, fld, speed.unit, 1, samples)
+    orders = _check_settings(modes, samples, tol, orders, resume, retry_failed, out)
+    model = model.with_damping(damping)
+    speeds = speed_values(speed)
+    raw = model.raw
+    parameter, fld = parameter_values(raw, vary)
+    source = os.path.abspath(model.path) if model.path else None
+    key = case_key(raw)
+    probe = StabilityPoint(raw, source, key, parameter.name, fld, 1, int(samples))
     for v in sorted({parameter.values[0], parameter.values[-1]}):
         try:
             probe.projection(v)
         except CaseError as exc:
-            where = f"at {parameter.name} = {v:g}{(' ' + parameter.unit) if parameter.unit else ''}"
-            raise CaseError([f"{where}: {p}" for p in exc.problems]) from None
-    base_proj, omega_per, info = _projection(text, source, fld, 0.0 if fld is None else
-                                             float(parameter.values[0]), None, samples)
-    per_hz = 2 * math.pi / omega_per  # input rad/s per Hz of base frequency
-    from gearsim.case.units import to_si
-    speed_per_hz = per_hz / to_si(f"1 {speed.unit}", "speed")
-    top = max(speed.values) / speed_per_hz
-    if n_modes is None:
-        n_modes = default_modes(base_proj, top)
-    if n_modes < 1:
-        raise CaseError(f"--modes {n_modes}: must be at least 1")
-    point = StabilityPoint(text, source, parameter.name, fld, speed.unit, int(n_modes), samples)
-    grid = Grid((parameter, speed))
-    run = run_sweep(point, grid, out, executor=executor, workers=workers, scheduler=scheduler,
-                    resume=resume, overwrite=overwrite, retry_failed=retry_failed,
-                    case_text=text, keep_parts=keep_parts, progress=progress, desc="stability",
-                    attrs={"case_name": case.name, "case_source": source,
-                           "study": "parametric stability chart (gearsim stability)",
-                           "tol": tol, "n_modes": int(n_modes)})
-    modal = run_modal(_built(text, source, fld, 0.0 if fld is None else
-                             float(parameter.values[0]), samples)[0])
-    labels = {k + 1: lab for k, lab in enumerate(modal.labels)}
-    return analyse(run.dataset, point, tol, orders, out, labels, speed_per_hz,
-                   computed=len(run.computed), reused=run.reused)
+            unit = f" {parameter.unit}" if parameter.unit else ""
+            raise CaseError([f"at {parameter.name} = {v:g}{unit}: {p}"
+                             for p in exc.problems]) from None
+    first = float(parameter.values[0])
+    base_proj, omega_per, _info = probe.projection(first, all_modes=True)
+    speed_per_hz = 2 * math.pi / omega_per    # input rad/s per Hz of base frequency
+    n_modes = int(modes) if modes is not None else default_modes(base_proj,
+                                                                 speeds.max() / speed_per_hz)
+    point = StabilityPoint(raw, source, key, parameter.name, fld, n_modes, int(samples))
+    grid = Grid((parameter, Axis(SPEED, tuple(speeds), "rad/s")))
+    attrs = {"case_name": model.case.name, "case_source": source or "",
+             "study": "parametric stability chart", "tol": float(tol), "n_modes": n_modes}
+    kw = dict(executor=executor, workers=workers, scheduler=scheduler, resume=resume,
+              overwrite=overwrite, retry_failed=retry_failed, case_text=model.text,
+              progress=progress, desc="stability", attrs=attrs)
+    if out is None:
+        with tempfile.TemporaryDirectory(prefix="gearsim-stability-") as tmp:
+            run = run_sweep(point, grid, os.path.join(tmp, "stability.nc"), **kw)
+            ds = run.dataset.load()
+    else:
+        run = run_sweep(point, grid, os.fspath(out), **kw)
+        ds = run.dataset
+    labels = {k + 1: lab for k, lab in enumerate(run_modal(point.built(first)[0]).labels)}
+    chart = analyse(ds, point, float(tol), orders, labels, speed_per_hz, first_order,
+                    path=None if out is None else os.fspath(out), computed=len(run.computed),
+                    reused=run.reused)
+    if out is not None:
+        chart.save(out)          # the regions and modes join the engine's result file
+    return chart
 
 
-def analyse(ds, point: StabilityPoint, tol: float, orders, path: str, mode_labels: dict,
-            speed_per_hz: float, computed: int = 0, reused: int = 0) -> StabilityChart:
-    """Regions and first-order estimates of a chart dataset computed with ``point``."""
+def analyse(ds, point: StabilityPoint, tol: float, orders, mode_labels: dict,
+            speed_per_hz: float, first_order: bool = True, path: str | None = None,
+            computed: int = 0, reused: int = 0) -> StabilityChart:
+    """Regions (and first-order estimates) of a chart dataset computed with ``point``."""
     from gearsim.analyses.perturbation import first_order_regions
     pname = point.parameter
     speeds = np.asarray(ds[SPEED].values, dtype=float)
@@ -506,6 +760,9 @@ def analyse(ds, point: StabilityPoint, tol: float, orders, path: str, mode_label
     per_row = []
     cache = {}
     for v in params:
+        if not first_order:
+            per_row.append([])
+            continue
         key = 0.0 if point.field is None else float(v)
         if key not in cache:
             cache[key] = first_order_regions(point.projection(key)[0], orders)
@@ -516,58 +773,7 @@ def analyse(ds, point: StabilityPoint, tol: float, orders, path: str, mode_label
                            np.nan_to_num(margin, nan=0.0), np.nan_to_num(angle), mode_labels)
     proj = point.projection(0.0 if point.field is None else float(params[0]))[0]
     unit = ds[pname].attrs.get("units", "") if pname in ds.coords else ""
-    return StabilityChart(ds, pname, point.speed_unit, unit or "", tol, regions, per_row,
-                          point.n_modes, proj.mode_numbers[:point.n_modes], mode_labels,
-                          speed_per_hz, path, computed, reused)
-
-
-def plot_chart(chart: StabilityChart, path: str, first_order: bool = True,
-               title: str | None = None) -> str:
-    """PNG of a chart (see :meth:`StabilityChart.plot`); returns ``path``."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    sp, pv = chart.speeds, chart.parameters
-    unst = chart.unstable
-    fig, ax = plt.subplots(figsize=(8.0, 4.8))
-    if pv.size > 1:
-        z = np.where(unst, np.log10(np.maximum(chart.margin, 1.0)), np.nan)
-        mesh = ax.pcolormesh(sp, pv, z, shading="nearest", cmap="Reds", vmin=0.0)
-        fig.colorbar(mesh, ax=ax, label="log10 max|mu| (unstable points)")
-        if unst.any() and min(unst.shape) >= 2:
-            ax.contour(sp, pv, unst.astype(float), levels=[0.5], colors="k", linewidths=0.7)
-    else:
-        ax.plot(sp, chart.margin[0], "k.-", lw=0.8)
-        ax.axhline(1.0 + chart.tol, color="r", lw=0.6)
-        ax.set_ylabel("max |mu|")
-    if first_order and chart.parameter == VARIATION and pv.size > 1:
-        s = np.linspace(0.0, pv.max(), 80)
-        seen = set()
-        for row in chart.estimates:
-            for e, _w in row:
-                if e.name in seen or e.threshold >= pv.max():
-                    continue
-                seen.add(e.name)
-                b = [e.boundaries_hz(x) for x in s]
-                ok = np.array([x is not None for x in b])
-                lo = np.array([x[0] if x else np.nan for x in b]) * chart.speed_per_hz
-                hi = np.array([x[1] if x else np.nan for x in b]) * chart.speed_per_hz
-                ax.plot(lo[ok], s[ok], "--", color="0.35", lw=0.6)
-                ax.plot(hi[ok], s[ok], "--", color="0.35", lw=0.6)
-    dp = np.diff(pv).min() if pv.size > 1 else 0.0
-    for r in chart.regions:            # under the tip of each region
-        x = 0.5 * (r.speed_range[0] + r.speed_range[1])
-        y = r.parameter_range[0] - 0.6 * dp if pv.size > 1 else 1.0 + chart.tol
-        ax.annotate(r.condition or "?", (x, y), fontsize=6, ha="center", va="top",
-                    rotation=90 if pv.size > 1 else 0, color="navy")
-    ax.set_xlim(sp.min(), sp.max())
-    ax.set_xlabel(f"input speed [{chart.speed_unit}]")
-    if pv.size > 1:
-        unit = f" [{chart.parameter_unit}]" if chart.parameter_unit else ""
-        ax.set_ylabel(chart.parameter + unit)
-    ax.set_title(title or f"{chart.dataset.attrs.get('case_name', '')}: parametric stability "
-                 f"({chart.n_modes} modes; dashed: first order)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return StabilityChart(ds, pname, unit or "", tol, regions,
+                          per_row if first_order else None, point.n_modes,
+                          proj.mode_numbers[:point.n_modes], mode_labels, speed_per_hz, path,
+                          computed, reused)
