@@ -5,7 +5,8 @@ ratio 1.6: the one/two-pair rectangular stiffness) and proportional mesh damping
 0.02); stiff tilt and axial supports, so the lowest elastic modes are the lateral-torsional ones
 2..6, with the mesh mode 6 at 6631 Hz. References: the LTI natural frequencies (the conditions
 f_mesh = 2 f_i / k, (f_i + f_j) / k), the first-order perturbation estimate of each region
-(gearsim.analyses.perturbation, itself checked against Floquet and Mathieu in test_perturbation.py), the
+(gearsim.analyses.perturbation, itself checked against Floquet and Mathieu in
+test_perturbation.py), the
 type of the dominant Floquet multiplier (-1 for an odd-order primary region, +1 for an even
 one, e^{i w_i T} for a sum combination), and the serial executor for the parallel one.
 """
@@ -19,12 +20,11 @@ import os
 import numpy as np
 import pytest
 
-from gearsim.case.loader import load_case
+import gearsim
+from gearsim.analyses.modal import run_modal
+from gearsim.analyses.stability import VARIATION, StabilityChart
 from gearsim.cli import main
 from gearsim.errors import CaseError
-from gearsim.analyses.modal import run_modal
-from gearsim.assembly.lti import build_lti_model
-from gearsim.analyses.stability import (VARIATION, parameter_axis, speed_axis, stability_chart)
 
 RIGID_LTV = '''
 [case]
@@ -70,7 +70,8 @@ speed = "3000 rpm"
 input_gear = "pinion"
 '''
 TEETH = 40
-RPM_PER_HZ = 60.0 / TEETH
+RPM = 2 * math.pi / 60.0             # rad/s per rpm
+SPEED_PER_HZ = 2 * math.pi / TEETH   # input rad/s per Hz of mesh frequency
 
 
 @pytest.fixture(scope="module")
@@ -83,21 +84,21 @@ def rigid_case_file(tmp_path_factory):
 @pytest.fixture(scope="module")
 def lti(rigid_case_file):
     """LTI frequencies [Hz] by mode number (gearsim modal numbering)."""
-    f = run_modal(build_lti_model(load_case(rigid_case_file))).frequencies_hz
+    f = run_modal(gearsim.load(rigid_case_file).lti).frequencies_hz
     return {k + 1: float(x) for k, x in enumerate(f)}
 
 
-def _chart(path, speed, vary, out, **kw):
-    case = load_case(path)
-    p, fld = parameter_axis(case.raw, vary)
-    return stability_chart(path, speed_axis(speed), p, fld, out=str(out), n_modes=5, **kw)
+def _chart(path, speed, vary, out=None, **kw):
+    """The chart through the public API (``vary``: ``{name: range}`` or None)."""
+    return gearsim.load(path).stability(speed, vary, modes=5,
+                                        out=None if out is None else str(out), **kw)
 
 
 @pytest.fixture(scope="module")
 def variation_chart(rigid_case_file, tmp_path_factory):
     """14000..26000 rpm (41) x stiffness variation 0..0.6 (7): around 2 f6 / 1."""
     out = tmp_path_factory.mktemp("chart") / "var.nc"
-    return _chart(rigid_case_file, "14000:26000:41rpm", f"{VARIATION}=0:0.6:7", out)
+    return _chart(rigid_case_file, "14000:26000:41rpm", {VARIATION: "0:0.6:7"}, out)
 
 
 def _region(chart, condition):
@@ -108,13 +109,13 @@ def _region(chart, condition):
 
 def test_primary_region_of_the_mesh_mode_sits_at_twice_its_frequency(variation_chart, lti):
     """The region labelled 2f6/1 is the primary one of mode 6 (the mesh mode), order 1: its
-    predicted speed is 60 x 2 f6 / 40 rpm from the LTI frequency (to 1e-9), the sampled region
+    predicted speed is 2 pi x 2 f6 / 40 rad/s from the LTI frequency (to 1e-9), the sampled region
     contains it, and its dominant multiplier is real negative (period doubling: argument pi to
     1e-6)."""
     r = _region(variation_chart, "2f6/1")
     assert (r.kind, r.modes, r.order) == ("primary", (6, 6), 1)
     assert "mesh" in variation_chart.mode_labels[6]
-    speed = 2 * lti[6] * RPM_PER_HZ
+    speed = 2 * lti[6] * SPEED_PER_HZ
     assert r.predicted_speed == pytest.approx(speed, rel=1e-9)
     assert r.speed_range[0] <= speed <= r.speed_range[1]
     ds = variation_chart.dataset
@@ -135,7 +136,7 @@ def test_region_width_matches_the_first_order_estimate(variation_chart):
     cols = np.flatnonzero(ch.unstable[row])
     cols = cols[np.abs(ch.speeds[cols] - 0.5 * (lo + hi)) < hi - lo]
     a, b = ch.speeds[cols.min()], ch.speeds[cols.max()]
-    step, tol = 300.0, 0.03 * (hi - lo)
+    step, tol = 300.0 * RPM, 0.03 * (hi - lo)
     assert a - step - tol <= lo <= a + tol
     assert b - tol <= hi <= b + step + tol
 
@@ -156,16 +157,16 @@ def test_no_region_opens_below_the_damping_threshold(variation_chart):
 
 
 def test_combination_region_is_labelled_with_both_modes(variation_chart, lti):
-    """(f4 + f6)/1: a sum combination of modes 4 and 6, predicted at 60 (f4 + f6)/40 rpm, and
+    """(f4 + f6)/1: a sum combination of modes 4 and 6, predicted at 2 pi (f4 + f6)/40 rad/s, and
     its dominant multiplier has the argument w4 T of mode 4's response over one mesh period
     (folded to [0, pi]) within 0.15 rad (the detuning and the O(s) frequency shift move it)."""
     r = _region(variation_chart, "(f4+f6)/1")
     assert (r.kind, r.modes, r.order) == ("sum", (4, 6), 1)
-    assert r.predicted_speed == pytest.approx((lti[4] + lti[6]) * RPM_PER_HZ, rel=1e-9)
-    assert r.speed_range[0] - 300 <= r.predicted_speed <= r.speed_range[1] + 300
+    assert r.predicted_speed == pytest.approx((lti[4] + lti[6]) * SPEED_PER_HZ, rel=1e-9)
+    assert r.speed_range[0] - 300 * RPM <= r.predicted_speed <= r.speed_range[1] + 300 * RPM
     ds = variation_chart.dataset.sel({VARIATION: 0.6, "speed": r.predicted_speed},
                                      method="nearest")
-    f_base = float(ds["base_frequency_hz"])
+    f_base = float(ds["base_frequency"])
     a = (2 * math.pi * lti[4] / f_base) % (2 * math.pi)
     assert abs(float(ds["multiplier_angle"]) - min(a, 2 * math.pi - a)) <= 0.15
 
@@ -179,15 +180,15 @@ def test_damping_axis_shrinks_the_second_order_region(rigid_case_file, tmp_path,
     neighbouring region is 2f4/1 (primary of mode 4, order 1). (First order alone would close
     2f6/2 at zeta = 0.0212; it stays open at 0.03 through the second-order feed of harmonic 1,
     docs/stability.md.)"""
-    ch = _chart(rigid_case_file, "9500:10400:19rpm", "meshes[0].damping_ratio=0,0.01,0.03",
+    ch = _chart(rigid_case_file, "9500:10400:19rpm", {"meshes[0].damping_ratio": "0,0.01,0.03"},
                 tmp_path / "zeta.nc")
     r = _region(ch, "2f6/2")
     assert (r.kind, r.modes, r.order) == ("primary", (6, 6), 2)
-    speed = lti[6] * RPM_PER_HZ
+    speed = lti[6] * SPEED_PER_HZ
     assert r.parameter_range[0] == 0.0 and r.speed_range[0] <= speed <= r.speed_range[1]
     sel = ch.dataset.sel({"meshes[0].damping_ratio": 0.0, "speed": speed}, method="nearest")
     assert abs(float(sel["multiplier_angle"])) <= 1e-6
-    near = np.abs(ch.speeds - speed) <= 400
+    near = np.abs(ch.speeds - speed) <= 400 * RPM
     counts = ch.unstable[:, near].sum(axis=1)
     peaks = ch.margin[:, near].max(axis=1)
     assert np.all(np.diff(counts) <= 0) and counts[-1] < counts[0]
@@ -202,7 +203,7 @@ def test_parallel_equals_serial_and_resume(rigid_case_file, tmp_path):
     """Two local worker processes give the same max|mu| as the serial executor bit for bit (same
     code, one BLAS thread everywhere); a finished result resumed is returned unchanged (no point
     recomputed)."""
-    spec = ("19000:21000:5rpm", f"{VARIATION}=0.3,0.6")
+    spec = ("19000:21000:5rpm", {VARIATION: "0.3,0.6"})
     a = _chart(rigid_case_file, *spec, tmp_path / "s.nc", executor="serial")
     b = _chart(rigid_case_file, *spec, tmp_path / "p.nc", executor="local", workers=2)
     assert np.array_equal(a.margin, b.margin)
@@ -213,9 +214,10 @@ def test_parallel_equals_serial_and_resume(rigid_case_file, tmp_path):
     assert c.computed == 0 and np.array_equal(a.margin, c.margin)
 
 
-def test_cli_json_lists_the_regions(rigid_case_file, tmp_path, capsys):
-    """`gearsim stability CASE --speed ... --vary ... --json`: the regions (speed range,
-    parameter range, label) as the library computes them, the plot written (< 300 kB)."""
+def test_cli_json_lists_the_regions_as_the_api_does(rigid_case_file, tmp_path, capsys):
+    """`gearsim stability CASE --speed ... --vary ... --json` is model.stability(...): the same
+    summary (grid, modal basis, regions: speed range, parameter range, label) exactly, the
+    plot written (< 300 kB), and the result file opens as the same chart."""
     out = tmp_path / "cli.nc"
     png = tmp_path / "cli.png"
     rc = main(["stability", rigid_case_file, "--speed", "18500:21500:11rpm", "--vary",
@@ -223,7 +225,7 @@ def test_cli_json_lists_the_regions(rigid_case_file, tmp_path, capsys):
                str(out), "--plot", str(png), "--json"])
     assert rc == 0
     d = json.loads(capsys.readouterr().out)
-    assert d["parameter"] == VARIATION and d["speed_unit"] == "rpm"
+    assert d["parameter"] == VARIATION
     assert d["modal_basis"]["modes"] == [2, 3, 4, 5, 6]
     regions = d["regions"]
     assert [r["condition"] for r in regions] == ["2f6/1"]
@@ -231,14 +233,35 @@ def test_cli_json_lists_the_regions(rigid_case_file, tmp_path, capsys):
     assert set(r) >= {"speed_range", "parameter_range", "label", "kind", "modes", "order"}
     assert r["parameter_range"] == [0.4, 0.6] and r["speed_range"][0] < r["speed_range"][1]
     assert os.path.getsize(png) < 300_000
-    lib = _chart(rigid_case_file, "18500:21500:11rpm", f"{VARIATION}=0.4:0.6:3",
-                 tmp_path / "lib.nc", executor="serial")
-    assert regions == [g.to_dict() for g in lib.regions]
+    lib = _chart(rigid_case_file, "18500:21500:11rpm", {VARIATION: "0.4:0.6:3"})
+    api = lib.summary()
+    d.pop("plot")
+    assert d.pop("result") == str(out) and api.pop("result") is None
+    assert d == json.loads(json.dumps(api))
+    back = gearsim.open_result(str(out))
+    assert isinstance(back, StabilityChart)
+    assert np.array_equal(back.margin, lib.margin)
+    assert [g.to_dict() for g in back.regions] == [g.to_dict() for g in lib.regions]
+
+
+def test_case_field_axis_in_si_and_plot_on_given_axes(rigid_case_file):
+    """A quantity field as the axis (meshes[0].stiffness_per_length in N/(mm*um)) is stored in
+    SI (N/m^2) and gives, at the case's own value, the chart of the case itself bit for bit;
+    plot_chart draws on the axes it is given and returns them."""
+    from matplotlib.figure import Figure
+    ch = _chart(rigid_case_file, "19000:21000:3rpm",
+                {"meshes[0].stiffness_per_length": "13,14 N/(mm*um)"})
+    assert ch.parameter_unit == "N/m^2"
+    assert np.allclose(ch.parameters, [13e9, 14e9], rtol=1e-15)
+    own = _chart(rigid_case_file, "19000:21000:3rpm", None)
+    assert np.array_equal(ch.margin[1], own.margin[0])
+    ax = Figure().add_subplot()
+    assert ch.plot_chart(ax=ax) is ax
 
 
 @pytest.mark.parametrize("args, needle", [
-    (["--speed", "0:1000rpm"], "--speed 0:1000rpm: speeds must be positive"),
-    (["--speed", "100:1000m"], "'m' is not a speed unit"),
+    (["--speed", "0:1000rpm"], "--speed '0 rpm': must be positive"),
+    (["--speed", "100:1000m"], "wrong unit for a speed"),
     (["--speed", "100:1000rpm", "--vary", f"{VARIATION}=-1:1"], "must be >= 0"),
     (["--speed", "100:1000rpm", "--vary", f"{VARIATION}=0:1mm"], "without a unit"),
     (["--speed", "100:1000rpm", "--vary", "meshes[0].contact_ratio=0.5:1.5:3"],
@@ -254,9 +277,20 @@ def test_bad_input_is_one_line_exit_2(rigid_case_file, args, needle, capsys, tmp
     assert rc == 2 and len(err) == 1 and needle in err[0], err
 
 
+def test_library_messages_name_arguments_not_flags(rigid_case_file):
+    """The API names its arguments (speed, vary, modes), never a command-line flag."""
+    model = gearsim.load(rigid_case_file)
+    for kw, needle in [(dict(speed="0:1000 rpm"), "speed = "),
+                       (dict(speed="100:1000 rpm", vary={VARIATION: "-1:1"}), "vary["),
+                       (dict(speed="100:1000 rpm", modes=0), "modes = 0")]:
+        with pytest.raises(CaseError) as exc:
+            model.stability(**kw)
+        assert needle in str(exc.value) and "--" not in str(exc.value)
+
+
 def test_case_without_a_mesh_cycle_is_refused(tmp_path):
     """A line mesh without tooth counts has no mesh cycle: refused naming the fields to give."""
     path = tmp_path / "lti.toml"
     path.write_text(RIGID_LTV.replace("teeth = [40, 60]\ncontact_ratio = 1.6\n", ""))
     with pytest.raises(CaseError, match="teeth"):
-        _chart(str(path), "1000:2000:3rpm", None, tmp_path / "o.nc")
+        _chart(str(path), "1000:2000:3rpm", None)

@@ -1,10 +1,20 @@
 """Campbell diagram: natural frequencies of the gear model against input speed, with mesh-order
 and shaft-order lines, their crossings, and modes tracked through crossings and veering by MAC.
 
+::
+
+    diagram = model.campbell("0:10000:101 rpm", orders=(1, 2, 3))
+    diagram.crossings, diagram.to_dataset(), diagram.plot()
+
+Speeds are input speeds in rad/s (the ``speed`` coordinate), frequencies in Hz; rpm appears
+only on plot axes. The low-level functions here take the assembled
+:class:`gearsim.assembly.lti.LTIModel` (``model.lti``).
+
 Without rotation terms the frequencies are those of the LTI model (eq. 45), constant in speed,
-and a mode at ``f_i`` crosses the order-``k`` mesh line ``f = k f_mesh = k z_1 |r_1| n / 60`` at
-``n = 60 f_i / (k z_1 |r_1|)`` rpm (``r_1`` the pinion's speed ratio to the input gear) and the
-shaft line ``f = k |r_g| n / 60`` at ``n = 60 f_i / (k |r_g|)``.
+and a mode at ``f_i`` crosses the order-``k`` mesh line ``f = k f_mesh = k z_1 |r_1| Omega / 2 pi``
+at ``Omega = 2 pi f_i / (k z_1 |r_1|)`` (``r_1`` the pinion's speed ratio to the input gear,
+``Omega`` the input speed in rad/s) and the shaft line ``f = k |r_g| Omega / 2 pi`` at
+``Omega = 2 pi f_i / (k |r_g|)``.
 
 **Rotation terms** (``rotation_terms=True``): a flexible gear body turns under the stationary
 mesh (paper §3.3, eq. 16, :mod:`gearsim.assembly.rotation`); in the body coordinates the mesh
@@ -39,14 +49,18 @@ mode keeps its shape and its line).
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from gearsim.errors import CaseError
+from gearsim.results.base import Result, new_axes
 
 DEFAULT_ORDERS = (1, 2, 3)
+DEFAULT_SPEED_POINTS = 101
+RPM = 2 * math.pi / 60.0          # rad/s per rpm (plot axes only)
 
 
 # ----------------------------------------------------------------------------- kinematics
@@ -65,12 +79,23 @@ def gear_rates(model) -> tuple[np.ndarray, int]:
 
 @dataclass
 class OrderLine:
-    """An excitation line ``f = k c n`` (``n`` in rpm; ``c`` Hz per rpm of the first order)."""
+    """An excitation line ``f = k c Omega`` (``Omega`` the input speed [rad/s]; ``c`` Hz per rad/s
+    of the first order)."""
 
     kind: str          # "mesh" or "shaft"
     name: str          # the mesh name, or the gears turning at this speed
     order: int
-    hz_per_rpm: float
+    hz_per_speed: float
+
+    @property
+    def slope(self) -> float:
+        """``k c``: the line's frequency [Hz] per rad/s of input speed."""
+        return self.order * self.hz_per_speed
+
+    @property
+    def hz_per_rpm(self) -> float:
+        """``c`` per rpm (display)."""
+        return self.hz_per_speed * RPM
 
     @property
     def label(self) -> str:
@@ -80,7 +105,7 @@ class OrderLine:
     def to_dict(self) -> dict:
         """JSON-able form."""
         return {"kind": self.kind, "name": self.name, "order": self.order,
-                "hz_per_rpm": self.order * self.hz_per_rpm, "label": self.label}
+                "hz_per_rad_s": self.slope, "label": self.label}
 
 
 def order_lines(model, orders=DEFAULT_ORDERS) -> list[OrderLine]:
@@ -94,13 +119,13 @@ def order_lines(model, orders=DEFAULT_ORDERS) -> list[OrderLine]:
         if teeth[0] is None:
             continue
         r = abs(rates[case.gear_index(m.gears[0])])
-        out += [OrderLine("mesh", m.name, int(k), teeth[0] * r / 60.0) for k in orders]
+        out += [OrderLine("mesh", m.name, int(k), teeth[0] * r / (2 * math.pi)) for k in orders]
     speeds = {}
     for g, r in zip(case.gears, rates):
         if r != 0:
             speeds.setdefault(round(abs(r), 12), []).append(g.name)
     for r, names in sorted(speeds.items()):
-        out += [OrderLine("shaft", "+".join(names), int(k), r / 60.0) for k in orders]
+        out += [OrderLine("shaft", "+".join(names), int(k), r / (2 * math.pi)) for k in orders]
     return out
 
 
@@ -141,10 +166,10 @@ def rotation_generator(model) -> np.ndarray:
         where = f"gears[{gear.name}]"
         if not hasattr(body, "basis_info") or gear.body.model != "plate":
             raise CaseError(f"{where}.body.model = {gear.body.model}: rotation terms need plate "
-                            f"bodies (axisymmetric cos/sin Ritz basis); drop --rotation-terms")
+                            f"bodies (axisymmetric cos/sin Ritz basis); use rotation_terms=False")
         if gear.blank.holes:
             raise CaseError(f"{where}.blank.holes: a holed blank is not axisymmetric, so its "
-                            f"stationary-frame model is not time-invariant; drop --rotation-terms")
+                            f"stationary-frame model is not time-invariant; use rotation_terms=False")
         try:
             pairs = _pairs(body)
         except ValueError as exc:
@@ -177,9 +202,9 @@ def pair_rotation(model, angles) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- modes
-def speed_modes(model, speed_rpm: float, W0=None, free=None):
+def speed_modes(model, speed: float, W0=None, free=None):
     """Undamped frequencies [Hz] (ascending, rigid-body modes left out) and displacement shapes
-    (free coordinates, columns) at an input speed; LTI when ``W0`` is ``None``."""
+    (free coordinates, columns) at an input speed [rad/s]; LTI when ``W0`` is ``None``."""
     from solvers.eigen import undamped_modes
     free = model.free_dofs if free is None else free
     K = model.stiffness()[np.ix_(free, free)]
@@ -188,7 +213,7 @@ def speed_modes(model, speed_rpm: float, W0=None, free=None):
         modes = undamped_modes(K, M)
         keep = modes.omega > 0
         return modes.frequencies_hz[keep], modes.shapes[:, keep].astype(complex)
-    W = (speed_rpm * 2 * math.pi / 60.0) * W0[np.ix_(free, free)]
+    W = float(speed) * W0[np.ix_(free, free)]
     G = W.T @ M - M @ W
     Keff = K - W.T @ M @ W
     n = M.shape[0]
@@ -252,7 +277,7 @@ def track_modes(solve, params, n_track: int, mac_min: float = 0.8, max_refine: i
     params = np.asarray(params, dtype=float)
     f0, V0 = solve(params[0])
     if f0.size < n_track:
-        raise CaseError(f"--modes {n_track}: the model has only {f0.size} elastic modes")
+        raise CaseError(f"n_modes = {n_track}: the model has only {f0.size} elastic modes")
     f_prev, V_prev = f0[:n_track], V0[:, :n_track]
     freq = [f_prev.copy()]
     shapes = [V_prev.copy()]
@@ -290,27 +315,30 @@ class Crossing:
 
     mode: int              # mode number (gearsim modal numbering at the first speed)
     line: OrderLine
-    speed_rpm: float
+    speed: float           # input speed [rad/s]
     frequency_hz: float
 
     def to_dict(self) -> dict:
-        """JSON-able form."""
+        """JSON-able form (SI)."""
         return {"mode": self.mode, "line": self.line.label, "kind": self.line.kind,
-                "order": self.line.order, "speed_rpm": self.speed_rpm,
+                "order": self.line.order, "speed_rad_s": self.speed,
                 "frequency_hz": self.frequency_hz}
 
 
-@dataclass
-class CampbellDiagram:
+@dataclass(repr=False)
+class CampbellDiagram(Result):
     """Tracked frequencies against speed, order lines and crossings.
 
     Attributes
     ----------
-    speed_rpm : (n_speed,) array
+    case_name : str
+    speed : (n_speed,) array
+        Input speeds [rad/s].
     frequencies_hz : (n_speed, n_modes) array
-        Column ``j``: mode ``mode_numbers[j]`` followed by MAC.
+        Column ``j``: mode ``mode_numbers[j]`` followed by MAC (``natural_frequency`` in the
+        dataset).
     mode_numbers : (n_modes,) int array
-        ``gearsim modal`` numbers at the first speed.
+        :func:`gearsim.analyses.modal` numbers at the first speed.
     labels : list of str
     mac_min : (n_speed - 1, n_modes) array
         Smallest MAC of each mode between consecutive speeds (after refinement).
@@ -319,8 +347,10 @@ class CampbellDiagram:
     rotation_terms : bool
     """
 
+    kind = "campbell"
+
     case_name: str
-    speed_rpm: np.ndarray
+    speed: np.ndarray
     frequencies_hz: np.ndarray
     mode_numbers: np.ndarray
     labels: list
@@ -329,38 +359,94 @@ class CampbellDiagram:
     crossings: list = field(default_factory=list)
     rotation_terms: bool = False
 
-    def to_dict(self) -> dict:
-        """JSON-able form."""
+    # ------------------------------------------------------------ Result protocol
+    def to_dataset(self):
+        """``natural_frequency`` [Hz] over ``(speed [rad/s], mode)``, ``mode_label``,
+        ``min_mac`` over ``(step, mode)``; the order lines (dimension ``line``) and the crossings
+        (dimension ``crossing``)."""
+        import xarray as xr
+        lines = self.lines
+        index = {id(ln): i for i, ln in enumerate(lines)}
+        cr = self.crossings
+        ds = xr.Dataset(
+            {"natural_frequency": (("speed", "mode"), np.asarray(self.frequencies_hz, float),
+                                   {"units": "Hz", "long_name": "natural frequency, tracked "
+                                                               "by MAC"}),
+             "mode_label": (("mode",), np.asarray(self.labels, dtype=str)),
+             "min_mac": (("step", "mode"), np.asarray(self.mac_min, float).reshape(
+                 -1, len(self.mode_numbers)),
+                 {"units": "1", "long_name": "smallest MAC between consecutive speeds"}),
+             "line_kind": (("line",), np.asarray([ln.kind for ln in lines], dtype=str)),
+             "line_name": (("line",), np.asarray([ln.name for ln in lines], dtype=str)),
+             "line_order": (("line",), np.asarray([ln.order for ln in lines], dtype=int)),
+             "line_slope": (("line",), np.asarray([ln.slope for ln in lines], dtype=float),
+                            {"units": "Hz s/rad", "long_name": "order line frequency per input "
+                                                              "speed"}),
+             "crossing_mode": (("crossing",), np.asarray([c.mode for c in cr], dtype=int)),
+             "crossing_line": (("crossing",), np.asarray([index[id(c.line)] for c in cr],
+                                                         dtype=int)),
+             "crossing_speed": (("crossing",), np.asarray([c.speed for c in cr], dtype=float),
+                                {"units": "rad/s"}),
+             "crossing_frequency": (("crossing",), np.asarray([c.frequency_hz for c in cr],
+                                                              dtype=float), {"units": "Hz"})},
+            coords={"speed": ("speed", np.asarray(self.speed, float), {"units": "rad/s",
+                                                                       "long_name": "input speed"}),
+                    "mode": ("mode", np.asarray(self.mode_numbers, dtype=int))},
+            attrs={"gearsim_result": self.kind, "case_name": self.case_name,
+                   "rotation_terms": int(bool(self.rotation_terms)),
+                   "sweep_dims": json.dumps(["speed"])})
+        return ds
+
+    @classmethod
+    def from_dataset(cls, ds) -> "CampbellDiagram":
+        """Inverse of :meth:`to_dataset`."""
+        lines = [OrderLine(str(k), str(n), int(o), float(s) / int(o)) for k, n, o, s in
+                 zip(ds["line_kind"].values, ds["line_name"].values, ds["line_order"].values,
+                     ds["line_slope"].values)]
+        crossings = [Crossing(int(m), lines[int(i)], float(s), float(f)) for m, i, s, f in
+                     zip(ds["crossing_mode"].values, ds["crossing_line"].values,
+                         ds["crossing_speed"].values, ds["crossing_frequency"].values)]
+        return cls(str(ds.attrs.get("case_name", "")), np.asarray(ds["speed"].values, float),
+                   np.asarray(ds["natural_frequency"].values, float),
+                   np.asarray(ds["mode"].values, int), [str(x) for x in ds["mode_label"].values],
+                   np.asarray(ds["min_mac"].values, float), lines, crossings,
+                   bool(int(ds.attrs.get("rotation_terms", 0))))
+
+    def summary(self) -> dict:
+        """Speed range [rad/s], tracked modes, order lines and crossings (SI)."""
         return {"case": self.case_name, "rotation_terms": self.rotation_terms,
-                "speed_rpm": [float(v) for v in self.speed_rpm],
+                "n_speeds": int(self.speed.size),
+                "speed_min_rad_s": float(self.speed[0]), "speed_max_rad_s": float(self.speed[-1]),
+                "n_modes": int(len(self.mode_numbers)), "n_crossings": len(self.crossings),
+                "min_mac": float(self.mac_min.min()) if self.mac_min.size else 1.0,
+                "speed_rad_s": [float(v) for v in self.speed],
                 "modes": [{"mode": int(m), "label": lab,
-                           "frequency_hz": [float(f) for f in self.frequencies_hz[:, j]],
+                           "natural_frequency_hz": [float(f) for f in self.frequencies_hz[:, j]],
                            "min_mac": float(self.mac_min[:, j].min()) if self.mac_min.size
                            else 1.0}
                           for j, (m, lab) in enumerate(zip(self.mode_numbers, self.labels))],
                 "order_lines": [ln.to_dict() for ln in self.lines],
                 "crossings": [c.to_dict() for c in self.crossings]}
 
-    def plot(self, path: str, f_max: float | None = None, title: str | None = None) -> str:
-        """PNG: mode lines (solid), order lines (dashed: mesh, labelled; dotted: shaft),
-        crossings (o); frequencies up to ``f_max`` (default 1.1 x the highest mode)."""
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(8.0, 5.2))
-        s = self.speed_rpm
+    # ------------------------------------------------------------------- plot
+    def plot(self, ax=None, f_max: float | None = None, title: str | None = None):
+        """Draw the diagram on ``ax`` (or a new figure) and return the axes: mode lines (solid),
+        order lines (dashed: mesh, labelled; dotted: shaft), crossings (o); frequencies up to
+        ``f_max`` [Hz] (default 1.1 x the highest mode); speeds in rpm."""
+        ax = new_axes(ax, figsize=(8.0, 5.2))
+        s = self.speed / RPM
         top = f_max or 1.1 * float(np.nanmax(self.frequencies_hz))
         for j in range(self.frequencies_hz.shape[1]):
             ax.plot(s, self.frequencies_hz[:, j], "-", lw=1.0)
         for ln in self.lines:
-            ax.plot(s, ln.order * ln.hz_per_rpm * s, "--" if ln.kind == "mesh" else ":",
-                    color="0.4", lw=0.7)
+            per_rpm = ln.order * ln.hz_per_rpm
+            ax.plot(s, per_rpm * s, "--" if ln.kind == "mesh" else ":", color="0.4", lw=0.7)
             if ln.kind == "mesh":       # shaft lines crowd the bottom: named in the title
-                x_end = min(s.max(), top / (ln.order * ln.hz_per_rpm))
-                ax.annotate(ln.label, (x_end, ln.order * ln.hz_per_rpm * x_end), fontsize=6,
+                x_end = min(s.max(), top / per_rpm)
+                ax.annotate(ln.label, (x_end, per_rpm * x_end), fontsize=6,
                             color="0.3", ha="right", va="bottom")
         if self.crossings:
-            ax.plot([c.speed_rpm for c in self.crossings],
+            ax.plot([c.speed / RPM for c in self.crossings],
                     [c.frequency_hz for c in self.crossings], "o", ms=3.5, mfc="none",
                     color="k")
         ax.set_xlim(s.min(), s.max())
@@ -371,19 +457,16 @@ class CampbellDiagram:
         what = "rotation terms (stationary frame)" if self.rotation_terms else "LTI modes"
         ax.set_title(title or f"{self.case_name}: Campbell diagram ({what}; o: crossings)",
                      fontsize=9)
-        fig.tight_layout()
-        fig.savefig(path, dpi=100)
-        plt.close(fig)
-        return path
+        return ax
 
 
 def find_crossings(speed, freq, numbers, lines, refine=None) -> list:
-    """Crossings of tracked mode lines with order lines: sign changes of ``f_j(n) - k c n`` on
-    the grid, located by linear interpolation (exact for constant frequencies), then by
-    ``refine(j, n_a, n_b, line) -> speed`` if given."""
+    """Crossings of tracked mode lines with order lines: sign changes of ``f_j(Omega) - k c
+    Omega`` on the grid, located by linear interpolation (exact for constant frequencies), then
+    by ``refine(j, a, line, guess) -> speed`` if given."""
     out = []
     for ln in lines:
-        g = freq - (ln.order * ln.hz_per_rpm) * speed[:, None]
+        g = freq - ln.slope * speed[:, None]
         for j in range(freq.shape[1]):
             for a in range(speed.size - 1):
                 ga, gb = g[a, j], g[a + 1, j]
@@ -393,9 +476,8 @@ def find_crossings(speed, freq, numbers, lines, refine=None) -> list:
                     n = speed[a] + (speed[a + 1] - speed[a]) * ga / (ga - gb)
                     if refine is not None and ga != 0.0:
                         n = refine(j, a, ln, n)
-                    out.append(Crossing(int(numbers[j]), ln, float(n),
-                                        float(ln.order * ln.hz_per_rpm * n)))
-    out.sort(key=lambda c: (c.speed_rpm, c.frequency_hz))
+                    out.append(Crossing(int(numbers[j]), ln, float(n), float(ln.slope * n)))
+    out.sort(key=lambda c: (c.speed, c.frequency_hz))
     return out
 
 
@@ -423,7 +505,7 @@ def _refiner(solve, shapes, speed, n_modes, Mf):
         def g(n):
             f, V = solve(n)
             k = int(np.argmax(mac(ref, V[:, :n_modes + 4], Mf)[0]))
-            return f[k] - ln.order * ln.hz_per_rpm * n
+            return f[k] - ln.slope * n
         try:
             return brentq(g, speed[a], speed[a + 1], xtol=1e-9 * max(speed[a + 1], 1.0))
         except ValueError:
@@ -431,66 +513,90 @@ def _refiner(solve, shapes, speed, n_modes, Mf):
     return refine
 
 
-def campbell(model_or_case, speed_rpm, n_modes: int | None = None, orders=DEFAULT_ORDERS,
-             rotation_terms: bool = False, mac_min: float = 0.8,
-             max_refine: int = 6) -> CampbellDiagram:
-    """Campbell diagram of a case over input speeds ``speed_rpm`` (increasing, rpm).
+def campbell_speeds(speed, n_default: int = DEFAULT_SPEED_POINTS) -> np.ndarray:
+    """Input speeds [rad/s] of a diagram from a range argument
+    (:func:`gearsim.case.units.as_si_range`): at least two, >= 0, increasing."""
+    from gearsim.case.units import as_si_range
+    values = np.sort(as_si_range(speed, "speed", "speed", n_default=n_default))
+    if values.size < 2 or values[0] < 0 or np.any(np.diff(values) <= 0):
+        raise CaseError(f"speed = {speed!r}: give at least two distinct speeds >= 0, e.g. "
+                        f"'0:10000 rpm'")
+    return values
+
+
+def campbell(model, speed, *, orders=DEFAULT_ORDERS, n_modes: int | None = None,
+             rotation_terms: bool = False, rigid: bool = False, mac_min: float = 0.8,
+             progress=None) -> CampbellDiagram:
+    """Campbell diagram: natural frequencies against input speed, order lines, crossings.
 
     Parameters
     ----------
-    model_or_case : LTIModel or Case
+    model : gearsim.Model
+    speed : str, array or pint quantity
+        Input speeds: ``"0:10000 rpm"`` (101 points), ``"0:10000:51 rpm"``, or SI values
+        [rad/s]; at least two, >= 0.
+    orders : iterable of int
+        Mesh and shaft orders ``k`` (whole numbers >= 1).
     n_modes : int, optional
         Modes followed (default: the elastic modes below 1.1 x the highest order-line frequency
         at the top speed, at most 30).
-    orders : iterable of int
-        Mesh and shaft orders ``k``.
     rotation_terms : bool
-        Stationary-frame model of the turning flexible bodies (module docstring).
-    mac_min, max_refine
-        Tracking (:func:`track_modes`).
+        Stationary-frame model of the turning flexible plate bodies (module docstring).
+    rigid : bool
+        Every gear body rigid (``model.rigid()``).
+    mac_min : float
+        Smallest MAC in (0, 1) accepted between steps before a step is refined
+        (:func:`track_modes`).
+    progress : bool, optional
+        A progress bar (:func:`gearsim.jobs.progress.progress_bar`; default when stderr is a
+        terminal).
 
     Raises
     ------
     CaseError
-        Bad speeds or orders, or rotation terms on a body that cannot have them.
+        Bad speeds, orders or settings, or rotation terms on a body that cannot have them.
     """
-    from gearsim.case.spec import Case
     from gearsim.analyses.modal import run_modal
-    from gearsim.assembly.lti import build_lti_model
-    model = build_lti_model(model_or_case) if isinstance(model_or_case, Case) else model_or_case
-    speed = np.asarray(speed_rpm, dtype=float)
-    if speed.ndim != 1 or speed.size < 2 or np.any(np.diff(speed) <= 0) or speed[0] < 0:
-        raise CaseError("--speed: give at least two increasing speeds >= 0 rpm")
-    orders = [int(k) for k in orders]
-    if not orders or min(orders) < 1:
-        raise CaseError(f"--orders {','.join(map(str, orders))}: orders must be whole numbers >= 1")
-    lines = order_lines(model, orders)
-    W0 = rotation_generator(model) if rotation_terms else None
+    from gearsim.jobs.progress import progress_bar
+    if rigid:
+        model = model.rigid()
+    speed = campbell_speeds(speed)
+    try:
+        orders = [int(k) for k in orders]
+    except (TypeError, ValueError):
+        raise CaseError(f"orders = {orders!r}: give whole numbers >= 1, e.g. (1, 2, 3)") from None
+    if not orders or min(orders) < 1 or len(set(orders)) != len(orders):
+        raise CaseError(f"orders = {orders!r}: give distinct whole numbers >= 1, e.g. (1, 2, 3)")
+    if isinstance(mac_min, bool) or not isinstance(mac_min, (int, float)) or \
+            not 0 < mac_min < 1:
+        raise CaseError(f"mac_min = {mac_min!r}: must be in (0, 1)")
+    lti = model.lti
+    lines = order_lines(lti, orders)
+    W0 = rotation_generator(lti) if rotation_terms else None
     if W0 is not None and not np.any(W0):
         W0 = None  # rigid bodies: nothing turns (identical to the LTI diagram)
-    free = model.free_dofs
-    f_lti, _ = speed_modes(model, 0.0, None, free)
+    free = lti.free_dofs
+    f_lti, _ = speed_modes(lti, 0.0, None, free)
     if n_modes is None:
-        top = max([ln.order * ln.hz_per_rpm * speed[-1] for ln in lines] + [f_lti.min()])
+        top = max([ln.slope * speed[-1] for ln in lines] + [f_lti.min()])
         n_modes = int(np.clip(np.sum(f_lti <= 1.1 * top), 1, 30))
-    if not 1 <= n_modes <= f_lti.size:
-        raise CaseError(f"--modes {n_modes}: must be in 1..{f_lti.size} (elastic modes)")
-    modal = run_modal(model)
+    if isinstance(n_modes, bool) or not isinstance(n_modes, (int, np.integer)) or \
+            not 1 <= n_modes <= f_lti.size:
+        raise CaseError(f"n_modes = {n_modes!r}: must be a whole number in 1..{f_lti.size} "
+                        f"(elastic modes)")
+    modal = run_modal(lti)
     n_rigid = int(np.sum(modal.frequencies_hz == 0))
 
     def solve(n):
-        return speed_modes(model, n, W0, free)
+        return speed_modes(lti, n, W0, free)
 
-    Mf = model.M[np.ix_(free, free)]
-    import sys
-    from tqdm.auto import tqdm
-    with tqdm(total=speed.size - 1, desc="campbell", unit="speed", file=sys.stderr,
-              disable=not sys.stderr.isatty()) as bar:
-        freq, worst, shapes = track_modes(solve, speed, n_modes, mac_min, max_refine,
+    Mf = lti.M[np.ix_(free, free)]
+    with progress_bar(speed.size - 1, "campbell", "speed", enabled=progress) as bar:
+        freq, worst, shapes = track_modes(solve, speed, int(n_modes), mac_min, 6,
                                           metric=Mf, on_step=lambda: bar.update(1))
-    numbers = n_rigid + 1 + _lti_index(model, shapes[0], Mf, free)
+    numbers = n_rigid + 1 + _lti_index(lti, shapes[0], Mf, free)
     labels = [modal.labels[k - 1] for k in numbers]
-    refine = _refiner(solve, shapes, speed, n_modes, Mf) if W0 is not None else None
+    refine = _refiner(solve, shapes, speed, int(n_modes), Mf) if W0 is not None else None
     crossings = find_crossings(speed, freq, numbers, lines, refine)
-    return CampbellDiagram(model.case.name, speed, freq, numbers, labels, worst, lines,
+    return CampbellDiagram(lti.case.name, speed, freq, numbers, labels, worst, lines,
                            crossings, bool(rotation_terms))

@@ -47,6 +47,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import tempfile
 from dataclasses import dataclass, field
 
@@ -106,7 +107,8 @@ class CaseField:
 
 def _quantity_kind(unit_text: str, path: str) -> str:
     """The :data:`gearsim.case.units.KINDS` entry of a unit (``"N/(mm*um)"`` ->
-    ``stiffness_per_length``); radian-free kinds preferred unless the unit names ``rad``."""
+    ``stiffness_per_length``, ``GPa`` -> ``pressure``: among the kinds of its dimension, the
+    one whose SI unit shares the most symbols with it)."""
     try:
         dim = ureg.Quantity(1.0, unit_text).dimensionality
     except Exception:
@@ -114,9 +116,9 @@ def _quantity_kind(unit_text: str, path: str) -> str:
     found = [k for k, (u, _) in KINDS.items() if ureg.Quantity(1.0, u).dimensionality == dim]
     if not found:
         raise CaseError(f"vary {path}: the unit {unit_text!r} is not one gearsim reads")
-    wants_rad = "rad" in unit_text
-    same = [k for k in found if ("rad" in KINDS[k][0]) == wants_rad]
-    return (same or found)[0]
+    def score(k):       # the SI unit whose symbols the written unit shares most
+        return sum(1 if t in unit_text else -1 for t in re.findall(r"[A-Za-z]+", KINDS[k][0]))
+    return max(found, key=score)
 
 
 def _range_unit(spec) -> str | None:

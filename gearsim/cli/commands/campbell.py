@@ -1,6 +1,10 @@
 """``gearsim campbell CASE --speed 0:10000rpm [--orders 1,2,3] [--rotation-terms]``: natural
 frequencies against speed with mesh- and shaft-order lines, crossings marked, modes tracked by
-MAC."""
+MAC.
+
+A thin wrapper over ``gearsim.load(CASE).campbell(speed, orders=..., ...)`` (``--speed`` text
+without a unit is read in rpm).
+"""
 
 from __future__ import annotations
 
@@ -9,7 +13,10 @@ import os
 
 import numpy as np
 
+from gearsim.cli.commands.stability import flag_names, save_figure, speed_text
 from gearsim.errors import CaseError
+
+RPM = 2 * np.pi / 60.0
 
 
 def add_parser(sub):
@@ -21,10 +28,11 @@ def add_parser(sub):
                     "bodies, whose travelling waves split as f +- n f_shaft), with mesh-order "
                     "lines f = k f_mesh and shaft-order lines f = k f_shaft, their crossings "
                     "with the mode lines, and each mode followed through crossings and veering "
-                    "by MAC.")
+                    "by MAC. Python: gearsim.load(CASE).campbell(speed, ...).")
     p.add_argument("case", help="path to a TOML case file")
-    p.add_argument("--speed", required=True, metavar="A:B[:N][rpm]",
-                   help="input speeds in rpm, e.g. 0:10000rpm (N = 101 by default)")
+    p.add_argument("--speed", required=True, metavar="A:B[:N][unit]",
+                   help="input speeds, e.g. 0:10000rpm (N = 101 by default; unit rpm by "
+                        "default, or rad/s)")
     p.add_argument("--orders", default="1,2,3", metavar="K1,K2,...",
                    help="mesh and shaft orders (default 1,2,3)")
     p.add_argument("--rotation-terms", action="store_true",
@@ -37,28 +45,14 @@ def add_parser(sub):
     p.add_argument("--rigid", action="store_true", help="treat every gear body as rigid")
     p.add_argument("--mac-min", type=float, default=0.8, metavar="X",
                    help="smallest MAC between steps before the step is refined (default 0.8)")
+    p.add_argument("--out", default=None, metavar="RESULT.nc",
+                   help="also save the diagram (netCDF; gearsim.open_result reads it)")
     p.add_argument("--plot", nargs="?", const="", default=None, metavar="PNG",
                    help="write the diagram (default <case name>.campbell.png)")
     p.add_argument("--json", action="store_true",
-                   help="print speeds, tracked frequencies, order lines and crossings as JSON")
+                   help="print speeds (rad/s), tracked frequencies, order lines and crossings "
+                        "as JSON")
     p.set_defaults(func=run)
-
-
-def parse_speeds(text: str, n_default: int = 101) -> np.ndarray:
-    """``A:B[:N][rpm|rad/s]`` or ``V1,V2,...`` -> speeds in rpm (>= 0, increasing)."""
-    from gearsim.analyses.stability import with_default_count
-    from gearsim.jobs.grid import parse_axis
-    from gearsim.case.units import to_si
-    _, values, unit = parse_axis(f"speed={with_default_count(text, n_default)}", "--speed")
-    unit = unit or "rpm"
-    try:
-        per = to_si(f"1 {unit}", "speed") / to_si("1 rpm", "speed")
-    except ValueError:
-        raise CaseError(f"--speed {text}: {unit!r} is not a speed unit; use rpm or rad/s") from None
-    values = np.sort(values) * per
-    if values[0] < 0 or values.size < 2:
-        raise CaseError(f"--speed {text}: give at least two speeds >= 0, e.g. 0:10000rpm")
-    return values
 
 
 def parse_orders(text: str) -> list:
@@ -74,30 +68,28 @@ def parse_orders(text: str) -> list:
 
 def run(args) -> int:
     """Run the subcommand; returns the exit status."""
-    from gearsim.analyses.campbell import campbell
-    from gearsim.case.loader import load_case
-    case = load_case(args.case)
-    if args.rigid:
-        from gearsim.case.spec import with_rigid_bodies
-        case = with_rigid_bodies(case)
-    if not 0 < args.mac_min < 1:
-        raise CaseError(f"--mac-min {args.mac_min}: must be in (0, 1)")
-    if args.modes is not None and args.modes < 1:
-        raise CaseError(f"--modes {args.modes}: must be at least 1")
-    diagram = campbell(case, parse_speeds(args.speed), n_modes=args.modes,
-                       orders=parse_orders(args.orders), rotation_terms=args.rotation_terms,
-                       mac_min=args.mac_min)
+    import gearsim
+    orders = parse_orders(args.orders)
+    model = gearsim.load(args.case)
+    try:
+        diagram = model.campbell(speed_text(args.speed), orders=orders, n_modes=args.modes,
+                                 rotation_terms=args.rotation_terms, rigid=args.rigid,
+                                 mac_min=args.mac_min)
+    except CaseError as exc:
+        raise flag_names(exc) from None
+    if args.out:
+        diagram.save(args.out)
     plot = None
     if args.plot is not None:
         default = f"{os.path.splitext(os.path.basename(args.case))[0]}.campbell.png"
-        plot = diagram.plot(args.plot or default)
+        plot = save_figure(diagram.plot, args.plot or default)
     if args.json:
-        d = diagram.to_dict()
+        d = diagram.summary()
         if plot:
             d["plot"] = plot
         print(json.dumps(d, indent=1))
         return 0
-    s = diagram.speed_rpm
+    s = diagram.speed / RPM
     print(f"{diagram.case_name}: {diagram.frequencies_hz.shape[1]} modes over {s[0]:g}.."
           f"{s[-1]:g} rpm ({s.size} speeds){', rotation terms' if diagram.rotation_terms else ''}")
     for j, (m, lab) in enumerate(zip(diagram.mode_numbers, diagram.labels)):
@@ -105,7 +97,7 @@ def run(args) -> int:
         print(f"  mode {m:>3} {lab:<36} {f[0]:10.1f} .. {f[-1]:10.1f} Hz")
     print(f"  {len(diagram.crossings)} crossings with order lines:")
     for c in diagram.crossings:
-        print(f"    mode {c.mode:>3} x {c.line.label:<22} at {c.speed_rpm:10.1f} rpm, "
+        print(f"    mode {c.mode:>3} x {c.line.label:<22} at {c.speed / RPM:10.1f} rpm, "
               f"{c.frequency_hz:9.1f} Hz")
     if plot:
         print(f"  plot: {plot}")

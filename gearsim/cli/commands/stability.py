@@ -1,16 +1,27 @@
 """``gearsim stability CASE --speed A:B[:N]rpm [--vary PATH=A:B[:N]]``: parametric-resonance
 stability chart of the LTV model (Floquet multipliers over speed x one parameter), unstable
-regions labelled by their resonance condition."""
+regions labelled by their resonance condition.
+
+A thin wrapper over ``gearsim.load(CASE).stability(speed, vary, ...)``: ``--vary NAME=RANGE``
+becomes ``vary={NAME: RANGE}``, ``--speed`` text without a unit is read in rpm.
+"""
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import sys
 
 import numpy as np
 
 from gearsim.errors import CaseError
+
+RPM = 2 * np.pi / 60.0
+#: API argument name -> flag, for translating library messages.
+FLAGS = {"speed": "--speed", "modes": "--modes", "samples": "--samples", "tol": "--tol",
+         "damping": "--damping", "resume": "--resume", "retry_failed": "--retry-failed",
+         "n_modes": "--modes", "orders": "--orders", "mac_min": "--mac-min"}
 
 
 def add_parser(sub):
@@ -22,7 +33,8 @@ def add_parser(sub):
                     "reduced to its first LTI modes. Unstable regions (max|mu| > 1 + tol) are "
                     "labelled by the nearest resonance condition of the LTI modes: primary "
                     "f_mesh = 2 f_i / k or sum combination (f_i + f_j) / k, k = 1..3. Points are "
-                    "checkpointed (--resume) and run in parallel (--executor local).")
+                    "checkpointed (--resume) and run in parallel (--executor local). Python: "
+                    "gearsim.load(CASE).stability(speed, vary, ...).")
     p.add_argument("case", help="path to a TOML case with a time-varying mesh (teeth and "
                                 "contact_ratio on a line mesh, or an involute mesh)")
     p.add_argument("--speed", required=True, metavar="A:B[:N][unit]",
@@ -37,6 +49,9 @@ def add_parser(sub):
                         "shafts[0].lateral_stiffness=1e8:1e9N/m, operating.torque=... "
                         "(torque does not enter the linear homogeneous system: the chart is "
                         "constant along it). Default: the case as it is (s = 1).")
+    p.add_argument("--damping", default=None, metavar="ZETA",
+                   help="modal damping ratio of every elastic mode, replacing the case's "
+                        "[damping] modal_ratio (mesh damping unchanged)")
     p.add_argument("--modes", type=int, default=None, metavar="M",
                    help="Floquet on the first M elastic LTI modes (default: the modes below "
                         "2 x the highest mesh frequency, at most 30)")
@@ -56,74 +71,112 @@ def add_parser(sub):
     p.add_argument("--retry-failed", action="store_true",
                    help="with --resume: compute failed points again")
     p.add_argument("--overwrite", action="store_true", help="replace an existing result")
-    p.add_argument("--keep-parts", action="store_true", help="keep RESULT.nc.parts/")
     p.add_argument("--plot", nargs="?", const="", default=None, metavar="PNG",
                    help="write the chart (default <result>.png)")
     p.add_argument("--json", action="store_true",
-                   help="print the regions (speed range, parameter range, label) as JSON")
+                   help="print the chart's summary and regions (SI: speeds in rad/s) as JSON")
     p.set_defaults(func=run)
+
+
+def speed_text(text: str) -> str:
+    """``--speed`` text for the API: numbers without a unit are rpm."""
+    if re.fullmatch(r"[\d.eE+\-:,\s]+", text):
+        return f"{text} rpm"
+    return text
+
+
+def vary_dict(text: str | None):
+    """``--vary NAME=RANGE`` as the API's ``vary={NAME: RANGE}`` (None when not given)."""
+    if text is None:
+        return None
+    if "=" not in text:
+        raise CaseError(f"--vary {text}: no '='; write PATH=START:STOP[:N][unit], e.g. "
+                        f"mesh.stiffness_variation=0:0.5 or meshes[0].contact_ratio=1.2:1.8:7")
+    name, spec = (s.strip() for s in text.split("=", 1))
+    return {name: spec}
+
+
+def flag_names(exc: CaseError) -> CaseError:
+    """The library's message with argument names as the command's flags
+    (``speed = '0:1000 rpm': ...`` -> ``--speed '0:1000 rpm': ...``)."""
+    out = []
+    for line in exc.problems:
+        line = re.sub(r"^vary\[('[^']*'|\"[^\"]*\")\]( =)?", "--vary", line)
+        line = re.sub(r"^vary ", "--vary ", line)
+        for name, flag in FLAGS.items():
+            if line.startswith(f"{name} = "):
+                line = f"{flag} {line[len(name) + 3:]}"
+                break
+            if line.startswith(f"{name}: ") or line.startswith(f"{name} "):
+                line = flag + line[len(name):]
+                break
+        out.append(line)
+    return CaseError(out, exc.source)
+
+
+def save_figure(draw, path: str) -> str:
+    """Draw with ``draw(ax)`` on a new figure (no pyplot, no backend change) and write it."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(8.0, 4.8))
+    draw(fig.add_subplot())
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    return path
 
 
 def run(args) -> int:
     """Run the subcommand; returns the exit status (CaseError for bad input)."""
-    from gearsim.case.loader import load_case
-    from gearsim.analyses.stability import VARIATION, parameter_axis, speed_axis, stability_chart
+    import gearsim
+    from gearsim.analyses.stability import VARIATION
     from gearsim.jobs import SweepInterrupted
 
-    if args.modes is not None and args.modes < 1:
-        raise CaseError(f"--modes {args.modes}: must be at least 1")
-    if not 8 <= args.samples <= 4096:
-        raise CaseError(f"--samples {args.samples}: must be between 8 and 4096")
-    if not (args.tol > 0 and args.tol < 1):
-        raise CaseError(f"--tol {args.tol}: must be in (0, 1), e.g. 1e-6")
-    if args.retry_failed and not args.resume:
-        raise CaseError("--retry-failed applies with --resume only")
-    case = load_case(args.case)
-    speed = speed_axis(args.speed)
-    param, fld = parameter_axis(case.raw, args.vary)
-    if fld is not None and fld.path.endswith("torque"):
-        print(f"gearsim stability: note: {fld.path} does not enter the homogeneous LTV system "
-              f"(the load only forces it): the chart is constant along it", file=sys.stderr)
+    model = gearsim.load(args.case)
+    vary = vary_dict(args.vary)
+    if vary and next(iter(vary)).endswith("torque"):
+        print(f"gearsim stability: note: {next(iter(vary))} does not enter the homogeneous LTV "
+              f"system (the load only forces it): the chart is constant along it",
+              file=sys.stderr)
     out = args.out or f"{os.path.splitext(os.path.basename(args.case))[0]}.stability.nc"
     try:
-        chart = stability_chart(args.case, speed, param, fld, out=out, n_modes=args.modes,
-                                samples=args.samples, tol=float(args.tol),
+        chart = model.stability(speed_text(args.speed), vary, damping=args.damping,
+                                modes=args.modes, samples=args.samples, tol=float(args.tol),
                                 executor=args.executor, workers=args.workers,
                                 scheduler=args.scheduler, resume=args.resume,
                                 overwrite=args.overwrite, retry_failed=args.retry_failed,
-                                keep_parts=args.keep_parts)
+                                out=out)
     except SweepInterrupted as exc:
         print(f"gearsim stability: {exc}", file=sys.stderr)
         return 130
+    except CaseError as exc:
+        raise flag_names(exc) from None
     plot = None
     if args.plot is not None:
-        plot = chart.plot(args.plot or os.path.splitext(out)[0] + ".png")
+        plot = save_figure(chart.plot_chart, args.plot or os.path.splitext(out)[0] + ".png")
+    d = chart.summary()
     if args.json:
-        d = chart.to_dict()
         if plot:
             d["plot"] = plot
         print(json.dumps(d, indent=1))
         return 0
-    d = chart.to_dict()
     pu = f" {chart.parameter_unit}" if chart.parameter_unit else ""
-    print(f"{d['case']}: {chart.path}, {d['n_speeds']} speeds {d['speed_range'][0]:g}.."
-          f"{d['speed_range'][1]:g} {chart.speed_unit} x {len(d['parameter_values'])} values of "
-          f"{chart.parameter}; Floquet on modes {d['modal_basis']['modes'][0]}.."
-          f"{d['modal_basis']['modes'][-1]} ({chart.computed} points computed now, "
-          f"{chart.reused} from before; {d['n_failed']} failed)")
+    print(f"{d['case']}: {chart.path}, {d['n_speeds']} speeds "
+          f"{d['speed_min_rad_s'] / RPM:g}..{d['speed_max_rad_s'] / RPM:g} rpm x "
+          f"{len(d['parameter_values'])} values of {chart.parameter}; Floquet on modes "
+          f"{d['modal_basis']['modes'][0]}..{d['modal_basis']['modes'][-1]} ({chart.computed} "
+          f"points computed now, {chart.reused} from before; {d['n_failed']} failed)")
     if d["n_failed"]:
         ds = chart.dataset
         st = ds["status"].transpose(chart.parameter, "speed").values
         why = ds["reason"].transpose(chart.parameter, "speed").values
         for i, j in list(zip(*np.nonzero(st != "ok")))[:3]:
             print(f"  failed at {chart.parameter} = {chart.parameters[i]:g}, speed = "
-                  f"{chart.speeds[j]:g} {chart.speed_unit}: {why[i, j]}")
+                  f"{chart.speeds[j] / RPM:g} rpm: {why[i, j]}")
     if chart.parameter == VARIATION:
         print(f"  {VARIATION}: K(tau) = <K> + s (K(tau) - <K>), s = 1 is the case")
     if not chart.regions:
         print("  no unstable point (max|mu| <= 1 + tol everywhere)")
     for r in chart.regions:
-        print(f"  region {r.id}: {r.speed_range[0]:g}..{r.speed_range[1]:g} {chart.speed_unit}, "
+        print(f"  region {r.id}: {r.speed_range[0] / RPM:g}..{r.speed_range[1] / RPM:g} rpm, "
               f"{chart.parameter} {r.parameter_range[0]:.4g}..{r.parameter_range[1]:.4g}{pu}, "
               f"max|mu| {r.max_multiplier:.4f}: {r.label}")
     if plot:
