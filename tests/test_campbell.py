@@ -17,8 +17,9 @@ import os
 import numpy as np
 import pytest
 
-from gearsim.analyses.campbell import (campbell, mac, pair_rotation, rotation_generator, speed_modes,
-                              track_modes)
+import gearsim
+from gearsim.analyses.campbell import (CampbellDiagram, mac, pair_rotation, rotation_generator,
+                                       speed_modes, track_modes)
 from gearsim.case.loader import loads_case
 from gearsim.cli import main
 from gearsim.errors import CaseError
@@ -40,14 +41,27 @@ SPUR_PLATES = RIGID_LTV.replace(
     'contact_length = "20 mm"', 'contact_length = "3 mm"')
 
 
-@pytest.fixture(scope="module")
-def rigid_model():
-    return build_lti_model(loads_case(RIGID_LTV))
+RPM = 2 * math.pi / 60.0        # rad/s per rpm
 
 
 @pytest.fixture(scope="module")
-def plate_model():
-    return build_lti_model(loads_case(SPUR_PLATES))
+def rigid():
+    return gearsim.load(RIGID_LTV)
+
+
+@pytest.fixture(scope="module")
+def plate():
+    return gearsim.load(SPUR_PLATES)
+
+
+@pytest.fixture(scope="module")
+def rigid_model(rigid):
+    return rigid.lti
+
+
+@pytest.fixture(scope="module")
+def plate_model(plate):
+    return plate.lti
 
 
 def _helical_small(n_circ=5):
@@ -56,20 +70,21 @@ def _helical_small(n_circ=5):
                                    f"n_radial = 2, n_circumferential = {n_circ}"))
 
 
-def test_crossing_speeds_are_analytic_for_constant_frequencies(rigid_model):
+def test_crossing_speeds_are_analytic_for_constant_frequencies(rigid, rigid_model):
     """Rigid pair (40/60 teeth), 0..30000 rpm: every crossing of the constant mode lines with
-    the mesh lines f = k 40 n / 60 and the shaft lines f = k n / 60 (pinion) and k (2/3) n / 60
-    (wheel) is at n = 60 f_i / (k c) to 1e-9 relative, and no other crossing is reported."""
-    d = campbell(rigid_model, np.linspace(0, 30000, 61), orders=(1, 2, 3))
+    the mesh lines f = k 40 Omega / 2 pi and the shaft lines f = k Omega / 2 pi (pinion) and
+    k (2/3) Omega / 2 pi (wheel) is at Omega = 2 pi f_i / (k c) to 1e-9 relative, and no other
+    crossing is reported."""
+    d = rigid.campbell("0:30000:61 rpm", orders=(1, 2, 3))
     f = run_modal(rigid_model).frequencies_hz
     expected = set()
     for mode in d.mode_numbers:
         for c, kind in ((40.0, "mesh"), (1.0, "shaft"), (40.0 / 60.0, "shaft")):
             for k in (1, 2, 3):
-                n = 60 * f[mode - 1] / (k * c)
-                if n <= 30000:
+                n = 2 * math.pi * f[mode - 1] / (k * c)
+                if n <= d.speed[-1]:
                     expected.add((int(mode), kind, k, n))
-    got = {(c.mode, c.line.kind, c.line.order, c.speed_rpm) for c in d.crossings}
+    got = {(c.mode, c.line.kind, c.line.order, c.speed) for c in d.crossings}
     assert len(got) == len(expected) == len(d.crossings) > 0
     for m, kind, k, n in expected:
         match = [g for g in got if g[:3] == (m, kind, k) and abs(g[3] / n - 1) <= 1e-9]
@@ -78,12 +93,12 @@ def test_crossing_speeds_are_analytic_for_constant_frequencies(rigid_model):
         assert c.frequency_hz == pytest.approx(f[c.mode - 1], rel=1e-9)
 
 
-def test_rotation_terms_leave_rigid_gears_unchanged(rigid_model):
+def test_rotation_terms_leave_rigid_gears_unchanged(rigid, rigid_model):
     """Rigid bodies have no flexible pairs (W = 0): the diagram with rotation terms equals the
     LTI one exactly (frequencies, crossings)."""
-    sp = np.linspace(0, 30000, 31)
-    a = campbell(rigid_model, sp)
-    b = campbell(rigid_model, sp, rotation_terms=True)
+    sp = np.linspace(0, 30000, 31) * RPM
+    a = rigid.campbell(sp)
+    b = rigid.campbell(sp, rotation_terms=True)
     assert not np.any(rotation_generator(rigid_model))
     assert np.array_equal(a.frequencies_hz, b.frequencies_hz)
     assert [c.to_dict() for c in a.crossings] == [c.to_dict() for c in b.crossings]
@@ -130,12 +145,12 @@ def test_isolated_disk_waves_split_by_n_times_shaft_speed(plate_model, label, n,
     rate = (1.0, 40.0 / 60.0)[gear]
     W0 = rotation_generator(plate_model)
     for rpm in (3000.0, 12000.0):
-        f, _ = speed_modes(plate_model, rpm, W0)
+        f, _ = speed_modes(plate_model, rpm * RPM, W0)
         for target in (f_b[0] + n * rate * rpm / 60, abs(f_b[0] - n * rate * rpm / 60)):
             assert np.min(np.abs(f / target - 1)) <= 1e-9
 
 
-def test_mac_tracking_keeps_identity_through_a_true_crossing(plate_model):
+def test_mac_tracking_keeps_identity_through_a_true_crossing(plate, plate_model):
     """The forward wave of (0,2) pinion (f02 + 2 n/60) rises into the backward wave of (0,3)
     pinion (f03 - 3 n/60): uncoupled, a true crossing at n = 60 (f03 - f02)/5. The tracked lines
     stay on their analytic lines through it (1e-9 relative at every speed), where sorting by
@@ -145,7 +160,7 @@ def test_mac_tracking_keeps_identity_through_a_true_crossing(plate_model):
     n_x = 60 * (f03 - f02) / 5
     sp = np.linspace(0.1 * n_x, 1.6 * n_x, 31)
     n_track = int(np.sum(run_modal(plate_model).frequencies_hz <= 1.05 * f03)) - 1
-    d = campbell(plate_model, sp, n_modes=n_track, rotation_terms=True, orders=(1,))
+    d = plate.campbell(sp * RPM, n_modes=n_track, rotation_terms=True, orders=(1,))
     fwd = f02 + 2 * sp / 60
     bwd = f03 - 3 * sp / 60
     cols = []
@@ -197,22 +212,45 @@ def test_rotation_terms_are_refused_where_the_frame_change_is_not_exact():
         rotation_generator(build_lti_model(loads_case(holed)))
 
 
-def test_cli_json_and_plot(tmp_path, capsys):
-    """`gearsim campbell CASE --speed 0:30000rpm --orders 1,2 --json --plot`: speeds, tracked
-    modes, order lines and crossings (the analytic mesh crossing 60 f6 / 40 of the mesh mode),
-    a PNG under 300 kB; bad orders exit 2 with one line."""
+def test_cli_json_and_plot_are_the_api_diagram(tmp_path, capsys):
+    """`gearsim campbell CASE --speed 0:30000:31rpm --orders 1,2 --json --plot --out` is
+    model.campbell("0:30000:31 rpm", orders=[1, 2]): the same summary exactly (speeds in rad/s,
+    tracked modes, order lines, crossings: the analytic mesh crossing 2 pi f6 / 40 of the mesh
+    mode), a PNG under 300 kB, and the saved diagram reads back equal; bad orders exit 2 with
+    one line."""
     path = tmp_path / "rigid.toml"
     path.write_text(RIGID_LTV)
-    png = tmp_path / "c.png"
+    png, out = tmp_path / "c.png", tmp_path / "c.nc"
     assert main(["campbell", str(path), "--speed", "0:30000:31rpm", "--orders", "1,2",
-                 "--json", "--plot", str(png)]) == 0
+                 "--json", "--plot", str(png), "--out", str(out)]) == 0
     d = json.loads(capsys.readouterr().out)
-    assert d["rotation_terms"] is False and len(d["speed_rpm"]) == 31
-    f6 = [m for m in d["modes"] if m["mode"] == 6][0]["frequency_hz"][0]
+    assert d["rotation_terms"] is False and len(d["speed_rad_s"]) == 31
+    f6 = [m for m in d["modes"] if m["mode"] == 6][0]["natural_frequency_hz"][0]
     hit = [c for c in d["crossings"] if c["mode"] == 6 and c["line"] == "1x mesh mesh1"]
-    assert len(hit) == 1 and hit[0]["speed_rpm"] == pytest.approx(60 * f6 / 40, rel=1e-9)
+    assert len(hit) == 1 and hit[0]["speed_rad_s"] == pytest.approx(2 * math.pi * f6 / 40,
+                                                                     rel=1e-9)
     assert {ln["label"] for ln in d["order_lines"]} >= {"1x mesh mesh1", "2x shaft pinion"}
     assert os.path.getsize(png) < 300_000
+    api = gearsim.load(str(path)).campbell("0:30000:31 rpm", orders=[1, 2])
+    d.pop("plot")
+    assert d == json.loads(json.dumps(api.summary()))
+    back = gearsim.open_result(str(out))
+    assert isinstance(back, CampbellDiagram) and back.summary() == api.summary()
     assert main(["campbell", str(path), "--speed", "0:100rpm", "--orders", "0,1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--orders 0,1" in err[0]
+
+
+def test_plot_draws_on_given_axes_and_messages_name_arguments(rigid):
+    """plot(ax=) draws on the given axes and returns them; bad arguments raise one CaseError
+    naming the argument (speed, orders, n_modes, mac_min), never a command-line flag."""
+    from matplotlib.figure import Figure
+    ax = Figure().add_subplot()
+    assert rigid.campbell("0:3000:3 rpm", n_modes=2).plot(ax=ax) is ax
+    for kw, needle in [(dict(speed="100 rpm"), "speed = "),
+                       (dict(speed="0:100 rpm", orders=(0, 1)), "orders = "),
+                       (dict(speed="0:100 rpm", n_modes=0), "n_modes = 0"),
+                       (dict(speed="0:100 rpm", mac_min=1.5), "mac_min = 1.5")]:
+        with pytest.raises(CaseError) as exc:
+            rigid.campbell(**kw)
+        assert needle in str(exc.value) and "--" not in str(exc.value)
