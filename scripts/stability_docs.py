@@ -30,11 +30,9 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from gearsim.analyses.campbell import campbell  # noqa: E402
-from gearsim.case.loader import load_case  # noqa: E402
-from gearsim.analyses.stability import (VARIATION, _projection, parameter_axis, speed_axis,  # noqa: E402
-                               stability_chart)
+import gearsim  # noqa: E402
 from gearsim.analyses.perturbation import first_order_regions  # noqa: E402
+from gearsim.analyses.stability import VARIATION, reduced_model  # noqa: E402
 from solvers.floquet import floquet_ltv  # noqa: E402
 
 CASE = os.path.join(ROOT, "cases", "paper", "assembly_III_ltv.toml")
@@ -43,28 +41,29 @@ DOC = os.path.join(ROOT, "docs", "stability.md")
 MODES = 16
 SAMPLES = 16
 ZETA = 0.01
+RPM = 2 * math.pi / 60.0      # rad/s per rpm
 
 
-def variant(work: str, name: str, extra: str = "", replace=None) -> str:
-    """The assembly III case without its reference table, edited, written to ``work``."""
-    text = open(CASE).read().split("[reference]")[0]
-    if replace:
-        text = text.replace(*replace)
-    path = os.path.join(work, name)
-    with open(path, "w") as fh:
-        fh.write(text + extra)
+def save(draw, path: str, size=(8.0, 4.8)) -> str:
+    """Draw with ``draw(ax)`` on a new figure (no pyplot) and write it."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=size)
+    draw(fig.add_subplot())
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
     return path
 
 
 def chart(work: str, quick: bool, workers: int):
-    path = variant(work, "assembly_III_ltv_damped.toml", f"\n[damping]\nmodal_ratio = {ZETA}\n")
-    sp = speed_axis("600:4500:27rpm" if quick else "600:4500:79rpm")
-    pa, fld = parameter_axis(load_case(path).raw, f"{VARIATION}=0:1.5:{4 if quick else 16}")
-    ch = stability_chart(path, sp, pa, fld, out=os.path.join(work, "chart.nc"), n_modes=MODES,
-                         samples=SAMPLES, executor="local", workers=workers, resume=True)
-    png = ch.plot(os.path.join(IMG, "stability_assembly_III.png"),
-                  title=f"Assembly III, LTV mesh (50/44 teeth, contact ratio 1.6), modal damping "
-                        f"{ZETA:g}, {MODES} modes\nunstable: log10 max|mu|; dashed: first order")
+    model = gearsim.load(CASE)
+    ch = model.stability("600:4500:27 rpm" if quick else "600:4500:79 rpm",
+                         {VARIATION: f"0:1.5:{4 if quick else 16}"}, damping=ZETA,
+                         modes=MODES, samples=SAMPLES, executor="local", workers=workers,
+                         out=os.path.join(work, "chart.nc"), resume=True)
+    title = (f"Assembly III, LTV mesh (50/44 teeth, contact ratio 1.6), modal damping "
+             f"{ZETA:g}, {MODES} modes\nunstable: log10 max|mu|; dashed: first order")
+    png = save(lambda ax: ch.plot_chart(ax=ax, title=title),
+               os.path.join(IMG, "stability_assembly_III.png"))
     return ch, png
 
 
@@ -82,10 +81,9 @@ def _edge(unstable, a, b, iters):
 def agreement(work: str, quick: bool) -> list:
     """First order against Floquet edges (bisection on max|mu| > 1 + 1e-9) for the strongest
     isolated conditions of the undamped case, and damped rows (modal damping ZETA)."""
-    text = open(CASE).read().split("[reference]")[0]
-    proj, omega_per, _ = _projection(text, None, None, 0.0, MODES, SAMPLES)
-    damped_text = text + f"\n[damping]\nmodal_ratio = {ZETA}\n"
-    dproj = _projection(damped_text, None, None, 0.0, MODES, SAMPLES)[0]
+    model = gearsim.load(CASE)
+    proj, omega_per = reduced_model(model, MODES, samples=SAMPLES)
+    dproj = reduced_model(model.with_damping(ZETA), MODES, samples=SAMPLES)[0]
     rpm = 2 * math.pi / omega_per / (2 * math.pi / 60.0)   # rpm per Hz of mesh frequency
     undamped = dataclasses.replace(proj, C=np.zeros_like(proj.C))
     est = first_order_regions(undamped, orders=(1, 2, 3, 4))
@@ -145,7 +143,7 @@ def regions_table(ch) -> str:
     head = ("| region | speed [rpm] | s | max abs mu | label | also covers |\n"
             "|---|---|---|---|---|---|\n")
     return head + "".join(
-        f"| {r.id} | {r.speed_range[0]:.0f} .. {r.speed_range[1]:.0f} | "
+        f"| {r.id} | {r.speed_range[0] / RPM:.0f} .. {r.speed_range[1] / RPM:.0f} | "
         f"{r.parameter_range[0]:.2f} .. {r.parameter_range[1]:.2f} | {r.max_multiplier:.4f} | "
         f"{r.label} | {', '.join(c for c in r.conditions if c != r.condition)} |\n"
         for r in ch.regions)
@@ -169,19 +167,21 @@ def main(argv=None) -> int:
     work = args.work or tempfile.mkdtemp(prefix="gearsim-stability-docs-")
     os.makedirs(work, exist_ok=True)
     print(f"work folder: {work}", flush=True)
-    case = load_case(CASE)
+    model = gearsim.load(CASE)
     print("Campbell diagrams ...", flush=True)
-    sp = np.linspace(0.0, 10000.0, 51 if args.quick else 101)
-    d = campbell(case, sp, orders=(1, 2, 3))
-    d.plot(os.path.join(IMG, "campbell_assembly_III.png"), f_max=6000.0,
-           title="Assembly III: Campbell diagram, LTI modes\nmesh orders 1-3 dashed, shaft "
-                 "orders dotted, o: crossings")
-    rot = variant(work, "assembly_III_n9.toml", replace=("n_circumferential = 8",
-                                                         "n_circumferential = 9"))
-    dr = campbell(load_case(rot), sp, orders=(1, 2, 3), rotation_terms=True)
-    dr.plot(os.path.join(IMG, "campbell_assembly_III_rotation.png"), f_max=6000.0,
-            title="Assembly III (n_circumferential 9): Campbell diagram with rotation terms\n"
-                  "(turning plates seen from the stationary mesh), o: crossings")
+    sp = "0:10000:51 rpm" if args.quick else "0:10000:101 rpm"
+    d = model.campbell(sp, orders=(1, 2, 3))
+    save(lambda ax: d.plot(ax=ax, f_max=6000.0,
+                           title="Assembly III: Campbell diagram, LTI modes\nmesh orders 1-3 "
+                                 "dashed, shaft orders dotted, o: crossings"),
+         os.path.join(IMG, "campbell_assembly_III.png"), (8.0, 5.2))
+    n9 = model.with_changes({f"gears[{g}].body.n_circumferential": 9 for g in (0, 1)})
+    dr = n9.campbell(sp, orders=(1, 2, 3), rotation_terms=True)
+    save(lambda ax: dr.plot(ax=ax, f_max=6000.0,
+                            title="Assembly III (n_circumferential 9): Campbell diagram with "
+                                  "rotation terms\n(turning plates seen from the stationary "
+                                  "mesh), o: crossings"),
+         os.path.join(IMG, "campbell_assembly_III_rotation.png"), (8.0, 5.2))
     print("stability chart ...", flush=True)
     ch, png = chart(work, args.quick, args.workers)
     print(f"  {png}: {len(ch.regions)} regions", flush=True)

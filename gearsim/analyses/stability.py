@@ -325,6 +325,25 @@ class StabilityPoint:
                 "natural_frequency": freq}
 
 
+def reduced_model(model, modes: int | None = None, *, samples: int = 32):
+    """The homogeneous LTV system of a model on its first ``modes`` elastic modes (all when
+    None), as the chart's points use it.
+
+    Returns
+    -------
+    projection : gearsim.analyses.perturbation.ModalProjection
+        ``projection.system(base_omega, s)`` is the reduced system at a base angular frequency
+        with the variation scaled by ``s``.
+    omega_per_speed : float
+        Base angular frequency per rad/s of input speed (``teeth`` for one mesh).
+    """
+    raw = model.raw
+    source = os.path.abspath(model.path) if model.path else None
+    point = StabilityPoint(raw, source, case_key(raw), VARIATION, None, modes or 1, int(samples))
+    proj, per, _ = point.projection(1.0, all_modes=modes is None)
+    return proj, per
+
+
 def _build(raw, source, fld, value, samples):
     from gearsim.assembly.lti import build_lti_model
     from gearsim.assembly.periodic import build_periodic_system
