@@ -246,8 +246,9 @@ def test_cli_json_lists_the_regions_as_the_api_does(rigid_case_file, tmp_path, c
 
 def test_case_field_axis_in_si_and_plot_on_given_axes(rigid_case_file):
     """A quantity field as the axis (meshes[0].stiffness_per_length in N/(mm*um)) is stored in
-    SI (N/m^2) and gives, at the case's own value, the chart of the case itself bit for bit;
-    plot_chart draws on the axes it is given and returns them."""
+    SI (N/m^2) and gives, at the case's own value, the chart of the case itself bit for bit; so
+    does damping.modal_ratio = 0 (the [damping] table the case leaves out is created), and 1 %
+    modal damping lowers max|mu|; plot_chart draws on the axes it is given and returns them."""
     from matplotlib.figure import Figure
     ch = _chart(rigid_case_file, "19000:21000:3rpm",
                 {"meshes[0].stiffness_per_length": "13,14 N/(mm*um)"})
@@ -255,6 +256,9 @@ def test_case_field_axis_in_si_and_plot_on_given_axes(rigid_case_file):
     assert np.allclose(ch.parameters, [13e9, 14e9], rtol=1e-15)
     own = _chart(rigid_case_file, "19000:21000:3rpm", None)
     assert np.array_equal(ch.margin[1], own.margin[0])
+    # a field of an optional table the case leaves out ([damping]): created, 0 = the case
+    zeta = _chart(rigid_case_file, "19000:21000:3rpm", {"damping.modal_ratio": [0.0, 0.01]})
+    assert np.array_equal(zeta.margin[0], own.margin[0]) and zeta.margin[1].max() < own.margin.max()
     ax = Figure().add_subplot()
     assert ch.plot_chart(ax=ax) is ax
 

@@ -169,7 +169,7 @@ def parameter_values(raw: dict, vary, n_default: int = DEFAULT_PARAMETER_POINTS)
             raise CaseError(f"{name} = {spec!r}: {VARIATION} must be >= 0 (0 = LTI, 1 = the "
                             f"case)")
         return Axis(VARIATION, tuple(np.unique(values)), ""), None
-    current = get_field(raw, path, option="vary")
+    current = get_field(_with_optional_table(raw, path), path, option="vary")
     shown = f"{name}: {path} = {current!r}"
     if isinstance(current, (dict, list)):
         raise CaseError(f"{name}: {path} is a {'table' if isinstance(current, dict) else 'list'}"
@@ -221,15 +221,21 @@ def _cached(key, make):
     return value
 
 
+def _with_optional_table(raw: dict, path: str) -> dict:
+    """``raw`` with the optional table a path starts in (``[damping]``, ``[operating]``) created
+    when missing, as :meth:`gearsim.model.Model.with_changes` does."""
+    head = path.split(".", 1)[0]
+    if head in ("damping", "operating") and head not in raw:
+        return dict(raw, **{head: {}})
+    return raw
+
+
 def _case_raw(raw: dict, fld: CaseField | None, value: float) -> dict:
-    """The parsed case with the swept field set (a missing ``[damping]``/``[operating]``
-    table is created, as :meth:`gearsim.model.Model.with_changes` does)."""
+    """The parsed case with the swept field set."""
     if fld is None:
         return raw
-    head = fld.path.split(".", 1)[0]
-    if head in ("damping", "operating") and head not in raw:
-        raw = dict(raw, **{head: {}})
-    return set_fields(raw, {fld.path: fld.case_value(value)}, option="vary")
+    return set_fields(_with_optional_table(raw, fld.path), {fld.path: fld.case_value(value)},
+                      option="vary")
 
 
 def case_key(raw: dict) -> str:
