@@ -208,7 +208,7 @@ def _speed_range(ctx) -> tuple[float, float]:
     lines = [ln for ln in order_lines(ctx.model.lti, (1,)) if ln.kind == "mesh"]
     if not lines or f_mesh_mode <= 0:
         raise SectionSkipped("no mesh with tooth counts, so no mesh frequency to sweep")
-    top = 2.4 * f_mesh_mode / max(ln.hz_per_rpm for ln in lines) * RPM
+    top = 2.4 * f_mesh_mode / max(ln.hz_per_speed for ln in lines)
     return 0.05 * top, top
 
 
@@ -238,7 +238,7 @@ def section_stability(ctx: ReportContext) -> str:
     fig, ax = _figure(size=(7, 4.5))
     chart.plot_chart(ax=ax)
     fig.tight_layout()
-    rows = [(r.label, f"{r.speed_range[0]:.0f}–{r.speed_range[1]:.0f}",
+    rows = [(r.label, f"{r.speed_range[0] / RPM:.0f}–{r.speed_range[1] / RPM:.0f}",
              f"{r.parameter_range[0]:.3g}–{r.parameter_range[1]:.3g}", f"{r.max_multiplier:.4g}")
             for r in chart.regions]
     return (f"<p>Floquet stability over speed and the mesh-stiffness variation (1 = the case's "
