@@ -14,12 +14,7 @@ from collections import deque
 import numpy as np
 
 from gearsim.errors import CaseError
-
-
-def mesh_radius(gear, location: str) -> float:
-    """Radius at which a mesh acts on ``gear``: the blank's outer radius (paper §7) or the
-    pitch radius."""
-    return gear.blank.outer_radius if location == "outer_radius" else gear.pitch_radius
+from gearsim.elements.geometry.case_gears import involute_pair, mesh_radius
 
 
 def centre_distance(case, mesh) -> float:
@@ -28,7 +23,6 @@ def centre_distance(case, mesh) -> float:
     "involute"``: the tight-mesh distance from the profile shifts, or ``center_distance``)."""
     g1, g2 = case.gear(mesh.gears[0]), case.gear(mesh.gears[1])
     if getattr(mesh, "model", "line") == "involute":
-        from gearsim.elements.mesh.time_varying import involute_pair
         return involute_pair(g1, g2, mesh).center_distance
     return mesh_radius(g1, mesh.location) + mesh_radius(g2, mesh.location)
 

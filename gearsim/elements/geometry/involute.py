@@ -307,10 +307,3 @@ class GearGeometry:
                / math.sin(at))
         return math.sqrt(self.base_radius ** 2 + max(rho, 0.0) ** 2)
 
-
-def __getattr__(name):
-    """``GearPair`` and its result types, defined in :mod:`gearsim.elements.geometry.gear_pair`."""
-    if name in ("GearPair", "PlaneOfAction", "ContactLines"):
-        from gearsim.elements.geometry import gear_pair
-        return getattr(gear_pair, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gearsim.elements.mesh.mesh_kernels import mesh_rows_kernel, weighted_gram_kernel
-from gearsim.elements.layout import mesh_radius
+from gearsim.elements.geometry.case_gears import involute_pair, mesh_radius
 
 
 def transverse_pressure_angle(normal_pressure_angle: float, helix_angle: float) -> float:
@@ -89,7 +89,6 @@ def lti_mesh_contact(case, mesh, centres: np.ndarray, index: dict) -> MeshContac
     e = np.array([math.cos(phi), math.sin(phi), 0.0])
     if getattr(mesh, "model", "line") == "involute":
         # the working pitch point and pressure angle of the real pair (profile shifts included)
-        from gearsim.elements.mesh.time_varying import involute_pair
         pair = involute_pair(g1, g2, mesh, pinion_centre=centres[i])
         pitch_point = centres[i] + pair.working_pitch_radii[0] * e
         alpha = normal_pressure_for(pair.working_pressure_angle, g1.helix_angle)

@@ -41,43 +41,14 @@ import numpy as np
 
 from solvers.periodic import fourier_coefficients  # noqa: F401  (re-exported)
 from gearsim.errors import CaseError
-from gearsim.elements.geometry import (ConstantStiffness, GearGeometry, GearPair, IsoStiffness,
-                              TabulatedStiffness, slice_contact_lines)
+from gearsim.elements.geometry import (ConstantStiffness, GearPair, IsoStiffness,
+                                       TabulatedStiffness, slice_contact_lines)
+from gearsim.elements.geometry.case_gears import involute_pair, mesh_radius
 from gearsim.elements.mesh.mesh_kernels import mesh_rows_kernel, weighted_gram_kernel
 from gearsim.elements.mesh.tv_mesh_kernels import sampled_gram_kernel
-from gearsim.elements.layout import mesh_radius
 from gearsim.elements.mesh.lti import MeshContact, mesh_normal
 
 N_PER_MM_UM = 1.0e9
-
-
-# ----------------------------------------------------------------------------- geometry
-def gear_geometry(gear) -> GearGeometry:
-    """The :class:`~gearsim.elements.geometry.GearGeometry` of a case gear (``GearSpec``).
-
-    Raises
-    ------
-    CaseError
-        If the gear lacks ``teeth`` or ``module`` or its teeth are not a valid involute.
-    """
-    if gear.teeth is None or gear.module is None:
-        raise CaseError(f"gears.{gear.name}: an involute mesh needs teeth and module on the gear")
-    return GearGeometry(gear.teeth, gear.module, gear.pressure_angle, helix_angle=gear.helix_angle,
-                        hand=gear.hand, face_width=gear.face_width,
-                        addendum_coefficient=gear.addendum_coefficient,
-                        dedendum_coefficient=gear.dedendum_coefficient,
-                        profile_shift=gear.profile_shift, tip_radius=gear.tip_radius,
-                        root_fillet_coefficient=gear.root_fillet_coefficient,
-                        tooth_phase=gear.tooth_phase)
-
-
-def involute_pair(gear1, gear2, mesh, pinion_centre=(0.0, 0.0, 0.0)) -> GearPair:
-    """The :class:`~gearsim.elements.geometry.GearPair` of an involute mesh (``MeshSpec``) placed with its
-    pinion (the mesh's first gear) at ``pinion_centre``."""
-    return GearPair(gear_geometry(gear1), gear_geometry(gear2), mesh.center_distance,
-                    line_of_centres_angle=mesh.line_of_centres_angle,
-                    drive_sense=1 if mesh.drive == "positive" else -1,
-                    pinion_centre=tuple(float(c) for c in pinion_centre))
 
 
 def read_stiffness_table(path: str) -> TabulatedStiffness:
