@@ -32,7 +32,7 @@ from gearsim.jobs import LocalExecutor, run_sweep  # noqa: E402
 from gearsim.case.fields import set_fields  # noqa: E402
 from gearsim.jobs.executors import available_cores  # noqa: E402
 from gearsim.analyses.study import ModalStudyPoint, study_grid  # noqa: E402
-from gearsim.case.tomlwrite import dumps  # noqa: E402
+from tomli_w import dumps  # noqa: E402
 
 CASE = os.path.join(ROOT, "cases", "paper", "assembly_I.toml")
 

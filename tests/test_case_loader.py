@@ -9,7 +9,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gearsim.case.loader import load_case, loads_case
+import tomli_w
+
+from gearsim.case.fields import set_fields
+from gearsim.case.loader import load_case, load_case_dict, loads_case
 from gearsim.errors import CaseError
 
 from conftest import CASES, MINIMAL_PAIR
@@ -20,6 +23,37 @@ from conftest import CASES, MINIMAL_PAIR
 def test_shipped_cases_load(path):
     case = load_case(path)
     assert case.gears and case.name
+
+
+@pytest.mark.parametrize("path", sorted(glob.glob(os.path.join(CASES, "**", "*.toml"),
+                                               recursive=True)))
+def test_dict_tomli_w_text_gives_the_same_case(path):
+    """The dict route and the stored text agree: a shipped case read as a dict
+    (``load_case_dict``), and the dict written by ``tomli_w.dumps`` and read again, give the
+    same Case as the file (the text stored with a result is exactly this dump)."""
+    with open(path, "rb") as fh:
+        raw = tomllib.load(fh)
+    case = load_case(path)
+    text = tomli_w.dumps(raw)
+    assert tomllib.loads(text) == raw
+    assert load_case_dict(raw, source=path) == case
+    assert loads_case(text, source=path) == case
+
+
+def test_edited_dict_equals_edited_text():
+    """An edit through a field path (``set_fields``) gives the case of the same edit made in the
+    TOML text, also after a ``tomli_w`` round trip."""
+    raw = tomllib.loads(MINIMAL_PAIR)
+    edited = set_fields(raw, {"meshes[0].stiffness_per_length": "2.5 GN/m^2",
+                              "gears[wheel].blank.outer_radius": "81 mm"})
+    text = MINIMAL_PAIR.replace('stiffness_per_length = "1.0 GN/m^2"',
+                                'stiffness_per_length = "2.5 GN/m^2"')
+    text = text.replace('outer_radius = "80 mm"', 'outer_radius = "81 mm"')
+    assert text != MINIMAL_PAIR
+    case = loads_case(text)
+    assert load_case_dict(edited) == case
+    assert loads_case(tomli_w.dumps(edited)) == case
+    assert case.meshes[0].stiffness_per_length == pytest.approx(2.5e9)
 
 
 def test_minimal_pair_values_in_si():

@@ -109,7 +109,7 @@ def test_existing_results_are_not_overwritten_or_mixed(tmp_path):
     out = str(tmp_path / "s.nc")
     grid = Grid((Axis("x", (1.0, 2.0, 3.0)),))
     run_sweep(synthetic_point, grid, out, case_text="a = 1\n", keep_parts=True)
-    with pytest.raises(CaseError, match="holds an unfinished sweep: add --resume"):
+    with pytest.raises(CaseError, match="holds an unfinished sweep: add resume=True"):
         run_sweep(synthetic_point, grid, out, case_text="a = 1\n")
     other = Grid((Axis("x", (1.0, 2.0, 4.0)),))
     with pytest.raises(CaseError, match=r"its grid differs \(stored: x = 1.0:3.0:3; now: x = "
@@ -123,7 +123,7 @@ def test_existing_results_are_not_overwritten_or_mixed(tmp_path):
     again = run_sweep(synthetic_point, grid, out, case_text="a = 1\n", resume=True)
     assert again.computed == [] and again.reused == 3
     assert not os.path.exists(parts_folder(out))  # consolidated: the parts are gone
-    with pytest.raises(CaseError, match="exists: add --overwrite"):
+    with pytest.raises(CaseError, match="exists: add overwrite=True"):
         run_sweep(synthetic_point, grid, out, case_text="a = 1\n")
     done = run_sweep(synthetic_point, grid, out, case_text="a = 1\n", resume=True)
     assert done.computed == []  # a finished result resumed: nothing to do

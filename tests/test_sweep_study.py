@@ -1,6 +1,6 @@
 """``gearsim study`` and ``gearsim plot``: a design study over case fields equals building each
 case directly, its mesh mode follows the closed form of a rigid pair, bad --vary options give
-one-line errors, results re-plot to PNG; and the pieces under it (TOML writer, field paths,
+one-line errors, results re-plot to PNG; and the pieces under it (TOML text by tomli-w, field paths,
 axis parsing)."""
 
 import math
@@ -24,7 +24,7 @@ from gearsim.errors import CaseError
 from gearsim.results.io import load_result
 from gearsim.jobs import PartStore, parse_axis, parts_folder
 from gearsim.case.fields import get_field, parse_path, set_fields
-from gearsim.case.tomlwrite import dumps
+from tomli_w import dumps
 
 from conftest import CASES, MINIMAL_PAIR
 

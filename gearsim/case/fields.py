@@ -19,7 +19,7 @@ _TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_-]*)((?:\[[^\[\]]+\])*)")
 _INDEX = re.compile(r"\[([^\[\]]+)\]")
 
 
-def parse_path(text: str, option: str = "--vary") -> tuple:
+def parse_path(text: str, option: str = "vary") -> tuple:
     """Split ``"meshes[0].stiffness_per_length"`` into ``("meshes", 0, "stiffness_per_length")``.
 
     Raises
@@ -92,7 +92,7 @@ def _join(where: str, key: str) -> str:
     return f"{where}.{key}" if where else key
 
 
-def get_field(raw: dict, path, option: str = "--vary"):
+def get_field(raw: dict, path, option: str = "vary"):
     """The value at ``path`` in ``raw``, or :data:`MISSING` when its table exists but the key
     does not (an optional field left at its default).
 
@@ -109,7 +109,7 @@ def get_field(raw: dict, path, option: str = "--vary"):
     return node[key]
 
 
-def set_fields(raw: dict, values: dict, option: str = "--vary") -> dict:
+def set_fields(raw: dict, values: dict, option: str = "vary") -> dict:
     """A deep copy of ``raw`` with each ``{path: value}`` of ``values`` set.
 
     A key missing from an existing table is added (an optional field); anything else that does

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import re
+from dataclasses import dataclass
 
 import numpy as np
 import pint
@@ -160,14 +161,127 @@ def as_si(value, kind: str, name: str, *, positive: bool = False, nonnegative: b
 
 _RANGE_HINT = ("a range 'START:STOP:N unit' (N values, both ends included), 'START:STOP unit', "
                "a list 'V1,V2,... unit', or an array of values")
+_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+_RANGE_PART = re.compile(rf"^\s*({_NUMBER})\s*(.*?)\s*$")
+
+#: Most points a range may have.
+MAX_RANGE_POINTS = 1_000_000
+
+
+@dataclass(frozen=True)
+class RangeText:
+    """A range text split into its parts, before any unit conversion.
+
+    ``"2000:20000:19 rpm"`` gives ``numbers = (2000.0, 20000.0)``, ``count = 19``,
+    ``unit = "rpm"``, ``spaced = True``; ``"50,100 Nm"`` gives ``numbers = (50.0, 100.0)``,
+    ``count = None``, ``unit = "Nm"``, ``spaced = False``.
+
+    Attributes
+    ----------
+    numbers : tuple of float
+        ``(START, STOP)`` of an evenly spaced range, or the listed values, in ``unit``.
+    count : int or None
+        The number of points of a spaced range (``N``, or the caller's default); ``None`` for a
+        list.
+    unit : str
+        The unit written after the numbers ("" for plain numbers).
+    spaced : bool
+        ``START:STOP[:N]`` (True) or ``V1,V2,...`` (False).
+    """
+    numbers: tuple
+    count: int | None
+    unit: str
+    spaced: bool
+
+    def values(self) -> np.ndarray:
+        """The values in :attr:`unit`: ``linspace(START, STOP, N)`` or the list."""
+        if self.spaced:
+            return np.linspace(self.numbers[0], self.numbers[1], self.count)
+        return np.asarray(self.numbers, dtype=float)
+
+
+def split_range(text: str, label: str, *, n_default: int | None = None,
+                max_points: int = MAX_RANGE_POINTS, hint: str = _RANGE_HINT) -> RangeText:
+    """Split ``"START:STOP:N unit"``, ``"START:STOP unit"`` (``n_default`` points) or
+    ``"V1,V2,... unit"`` into numbers, point count and unit: the one reader of range text in
+    gearsim (:func:`as_si_range`, :func:`gearsim.jobs.grid.parse_axis` and the CLI's range
+    options all come here).
+
+    The unit may follow the last part (``"0.5:2.0:16GN/m^2"``, ``"2000:20000:19 rpm"``) or every
+    number (``"1mm:2mm:3"``); where several parts carry one it must be the same.
+
+    Parameters
+    ----------
+    text : str
+    label : str
+        How messages name the text (e.g. ``"speed = '1:2 rpm'"``).
+    n_default : int, optional
+        Point count of ``START:STOP``; without it the count must be written.
+    max_points : int
+        Largest allowed ``N``.
+    hint : str
+        What is allowed, appended to syntax errors.
+
+    Raises
+    ------
+    gearsim.errors.CaseError
+        ``"{label}: ..."``, saying what is wrong and what is allowed.
+    """
+    from gearsim.errors import CaseError
+    spec = text.strip()
+    spaced = ":" in spec
+    parts = spec.split(":") if spaced else spec.split(",")
+    if spaced and len(parts) not in (2, 3):
+        raise CaseError(f"{label}: {spec!r} has {len(parts)} ':'-separated parts; {hint}")
+    if spaced and len(parts) == 2 and n_default is None:
+        raise CaseError(f"{label}: {spec!r} has 2 ':'-separated parts; give the number of "
+                        f"points (START:STOP:N)")
+    numbers, units = [], []
+    for part in parts:
+        m = _RANGE_PART.match(part)
+        if m is None:
+            raise CaseError(f"{label}: {part.strip()!r} is not a number (with an optional "
+                            f"unit); {hint}")
+        numbers.append(m.group(1))
+        units.append(m.group(2))
+    given = {u for u in units if u}
+    if len(given) > 1:
+        raise CaseError(f"{label}: the numbers carry different units "
+                        f"({', '.join(sorted(given))}); use one unit")
+    unit = given.pop() if given else ""
+    if not spaced:
+        return RangeText(tuple(float(x) for x in numbers), None, unit, False)
+    if len(parts) == 2:
+        n = int(n_default)
+    else:
+        if not re.fullmatch(r"\+?\d+", numbers[2]):
+            raise CaseError(f"{label}: N = {numbers[2]} must be a whole number of points")
+        n = int(numbers[2])
+    if not 1 <= n <= max_points:
+        raise CaseError(f"{label}: N = {n} must be between 1 and {max_points}")
+    return RangeText((float(numbers[0]), float(numbers[1])), n, unit, True)
 
 
 def as_si_range(value, kind: str, name: str, *, n_default: int | None = None,
-                positive: bool = False) -> np.ndarray:
+                positive: bool = False, default_unit: str | None = None) -> np.ndarray:
     """A range argument in SI: ``"2000:20000:19 rpm"``, ``"2000:20000 rpm"`` (``n_default``
     points), ``"50,100,150 Nm"``, a pint array, or a sequence of values (each as
     :func:`as_si`). The one range parser of gearsim: the API, the CLI and the case-field
-    studies all read ranges here.
+    studies all read ranges here (the text through :func:`split_range`).
+
+    Parameters
+    ----------
+    value : str, pint.Quantity, array_like
+    kind : str
+        One of :data:`KINDS` or ``"dimensionless"``.
+    name : str
+        The argument's name, used in messages.
+    n_default : int, optional
+        Point count of ``"START:STOP unit"``.
+    positive : bool
+        Require every value ``> 0``.
+    default_unit : str, optional
+        Unit of a text without one (default: the numbers are SI floats; angles radians).
 
     Raises
     ------
@@ -183,36 +297,13 @@ def as_si_range(value, kind: str, name: str, *, n_default: int | None = None,
                 for v in mags]
         return np.asarray(vals, dtype=float)
     if isinstance(value, str):
-        text = value.strip()
-        m = re.match(r"^\s*(.*?)\s*([A-Za-z][A-Za-z0-9_*/^ .()]*)?\s*$", text)
-        body, unit = (m.group(1), m.group(2)) if m else (text, None)
-        if unit and unit.strip().lower() in ("e",):
-            body, unit = text, None
-        if ":" in body:
-            parts = [p.strip() for p in body.split(":")]
-            if len(parts) not in (2, 3) or not all(parts):
-                raise CaseError(f"{name} = {value!r}: {_RANGE_HINT}")
-            if len(parts) == 2:
-                if n_default is None:
-                    raise CaseError(f"{name} = {value!r}: give the number of points "
-                                    "('START:STOP:N unit')")
-                n = n_default
-            else:
-                try:
-                    n = int(parts[2])
-                except ValueError:
-                    raise CaseError(f"{name} = {value!r}: the point count {parts[2]!r} is not a "
-                                    "whole number") from None
-                if not 1 <= n <= 1_000_000:
-                    raise CaseError(f"{name} = {value!r}: the point count must be in 1..1000000")
-            ends = [as_si(f"{p} {unit}" if unit else _number(p, name, value), kind, name,
-                          positive=positive) for p in parts[:2]]
-            return np.linspace(ends[0], ends[1], n)
-        items = [p.strip() for p in body.split(",")]
-        if not all(items):
-            raise CaseError(f"{name} = {value!r}: {_RANGE_HINT}")
-        return np.asarray([as_si(f"{p} {unit}" if unit else _number(p, name, value), kind, name,
-                                 positive=positive) for p in items], dtype=float)
+        parts = split_range(value, f"{name} = {value!r}", n_default=n_default)
+        unit = parts.unit or default_unit
+        si = [as_si(f"{x!r} {unit}" if unit else x, kind, name, positive=positive)
+              for x in parts.numbers]
+        if parts.spaced:
+            return np.linspace(si[0], si[1], parts.count)
+        return np.asarray(si, dtype=float)
     try:
         seq = list(np.atleast_1d(value)) if not isinstance(value, (list, tuple)) else list(value)
     except Exception:
@@ -220,12 +311,3 @@ def as_si_range(value, kind: str, name: str, *, n_default: int | None = None,
     if not seq:
         raise CaseError(f"{name}: an empty range; {_RANGE_HINT}")
     return np.asarray([as_si(v, kind, name, positive=positive) for v in seq], dtype=float)
-
-
-def _number(text: str, name: str, whole) -> float | str:
-    """A unitless number of a range: an SI float (angles: radians)."""
-    from gearsim.errors import CaseError
-    try:
-        return float(text)
-    except ValueError:
-        raise CaseError(f"{name} = {whole!r}: {text!r} is not a number; {_RANGE_HINT}") from None

@@ -3,12 +3,17 @@
 Each subcommand lives in :mod:`gearsim.cli.commands` as a module with ``add_parser(sub)`` (which
 sets ``func``); modules there are found automatically. This file only wires them up and turns
 errors into one-line messages.
+
+Library messages name Python arguments (``resume=True``, ``executor='dask'``, ``damping = ...``);
+:func:`translate` turns them into the command's flags (``--resume``, ``--executor dask``,
+``--damping ...``) for the terminal.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 
 from gearsim import __version__
@@ -28,6 +33,58 @@ def _discover() -> tuple[str, ...]:
 
 
 COMMANDS = _discover()
+
+#: Arguments of the sweep engine, the same flag on every command that runs one.
+ENGINE_FLAGS = {"resume": "--resume", "overwrite": "--overwrite", "out": "--out",
+                "executor": "--executor", "workers": "--workers", "scheduler": "--scheduler"}
+
+_VALUE = r"""(True|'[^']*'|"[^"]*"|[^\s,;:)]+)"""
+
+
+def translate(message: str, flags: dict | None = None) -> str:
+    """A library message in the CLI's words: ``name=True`` -> ``--flag``, ``name='v'`` /
+    ``name=v`` -> ``--flag v``, and a line starting with ``name = `` or ``name `` -> ``--flag``.
+
+    Parameters
+    ----------
+    message : str
+    flags : dict, optional
+        ``{argument name: flag}``; default :data:`ENGINE_FLAGS` (a command's parser adds its own
+        options, see :func:`command_flags`).
+    """
+    flags = dict(ENGINE_FLAGS if flags is None else flags)
+    if not flags:
+        return message
+    names = "|".join(sorted(map(re.escape, flags), key=len, reverse=True))
+    keyed = re.compile(rf"(?<![\w.\[\]-])({names})={_VALUE}")
+    leading = re.compile(rf"^(\s*)({names})(\s=\s|\s)")
+
+    def keyed_sub(m):
+        flag, value = flags[m.group(1)], m.group(2)
+        if value == "True":
+            return flag
+        if value[:1] in "'\"" and value[-1:] == value[:1]:
+            value = value[1:-1]
+        return f"{flag} {value}"
+
+    lines = []
+    for line in message.split("\n"):
+        line = leading.sub(lambda m: f"{m.group(1)}{flags[m.group(2)]}{m.group(3)}", line)
+        lines.append(keyed.sub(keyed_sub, line))
+    return "\n".join(lines)
+
+
+def command_flags(parser: argparse.ArgumentParser) -> dict:
+    """``{argument name: flag}`` for a (sub)command parser: each option's ``dest`` and its long
+    name with ``_`` for ``-`` (``n_modes`` and ``modes`` -> ``--modes``), plus :data:`ENGINE_FLAGS`."""
+    out = dict(ENGINE_FLAGS)
+    for action in parser._actions:
+        longs = [o for o in action.option_strings if o.startswith("--")]
+        if not longs or longs[0] in ("--help", "--version"):
+            continue
+        out[action.dest] = longs[0]
+        out[longs[0][2:].replace("-", "_")] = longs[0]
+    return out
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -49,13 +106,15 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except CaseError as exc:
-        for line in str(exc).splitlines():
+        flags = command_flags(_subparser(parser, args.command))
+        for line in translate(str(exc), flags).splitlines():
             print(f"gearsim {args.command}: {line.strip()}" if line.strip() else "", file=sys.stderr)
         return 2
     except BrokenPipeError:  # e.g. piped into head
         return 0
-    except KeyboardInterrupt:
-        print(f"gearsim {args.command}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:  # a sweep's SweepInterrupted says what is stored
+        text = translate(str(exc)) if str(exc) else "interrupted"
+        print(f"gearsim {args.command}: {text}", file=sys.stderr)
         return 130
     except Exception as exc:  # solver failures etc.: one line, not a traceback
         from solvers.errors import SolverError
@@ -63,6 +122,13 @@ def main(argv: list[str] | None = None) -> int:
             print(f"gearsim {args.command}: solver failed: {exc}", file=sys.stderr)
             return 1
         raise
+
+
+def _subparser(parser: argparse.ArgumentParser, command: str) -> argparse.ArgumentParser:
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction) and command in action.choices:
+            return action.choices[command]
+    return parser
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -183,7 +183,7 @@ def run_sweep(func, space, out: str, *, executor="serial", workers: int | None =
     out = os.fspath(out)
     store = PartStore(parts_folder(out))
     if resume and overwrite:
-        raise CaseError("--resume and --overwrite exclude each other: pick one")
+        raise CaseError("resume=True and overwrite=True exclude each other: pick one")
     if overwrite:
         _remove_previous(out, store)
 
@@ -236,17 +236,17 @@ def _previous(out: str, store: PartStore, definition: dict, space, resume: bool,
     if store.exists() and store.stored_indices():  # (an empty folder holds nothing to keep)
         stored = store.read_definition()
         if not resume:
-            raise CaseError(f"{store.folder} holds an unfinished sweep: add --resume to continue "
-                            f"it, or --overwrite to start again")
+            raise CaseError(f"{store.folder} holds an unfinished sweep: add resume=True to "
+                            f"continue it, or overwrite=True to start again")
         why = _difference(stored, definition) if stored is not None else ""
         if why:
-            raise CaseError(f"--resume {out}: {why}; use --overwrite to start again, or "
-                            f"another --out")
+            raise CaseError(f"resume=True for {out}: {why}; use overwrite=True to start "
+                            f"again, or another out path")
         return {}, None
     if not os.path.exists(out):
         return {}, None
     if not resume:
-        raise CaseError(f"{out} exists: add --overwrite to replace it, or --resume to "
+        raise CaseError(f"{out} exists: add overwrite=True to replace it, or resume=True to "
                         f"complete it")
     from gearsim.results.io import load_result
     old = load_result(out)
@@ -255,8 +255,8 @@ def _previous(out: str, store: PartStore, definition: dict, space, resume: bool,
     except ValueError:
         why = "its sweep definition cannot be read"
     if why:
-        raise CaseError(f"--resume {out}: {why}; use --overwrite to start again, or "
-                        f"another --out")
+        raise CaseError(f"resume=True for {out}: {why}; use overwrite=True to start "
+                        f"again, or another out path")
     records = records_from_dataset(old, space)
     if retry_failed and any(r.status != "ok" for r in records.values()):
         return records, None
@@ -287,7 +287,7 @@ def _compute(func, space, todo, store, dhash, records, executor, workers, schedu
     except KeyboardInterrupt:
         done = len(records)
         raise SweepInterrupted(f"interrupted: {done} of {len(space)} points are stored in "
-                               f"{store.folder}; run again with --resume to continue") from None
+                               f"{store.folder}; run again with resume=True to continue") from None
     finally:
         bar.close()
         if own:
@@ -317,7 +317,7 @@ def _lock(store: PartStore):
 def _remove_previous(out: str, store: PartStore) -> None:
     if store.exists():
         if store.read_definition() is None and store.stored_indices():
-            raise CaseError(f"--overwrite: {store.folder} does not look like a gearsim sweep "
+            raise CaseError(f"overwrite=True: {store.folder} does not look like a gearsim sweep "
                             f"checkpoint (no sweep.json); remove it yourself")
         shutil.rmtree(store.folder)
     if os.path.exists(out):

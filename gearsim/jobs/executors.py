@@ -155,7 +155,7 @@ class LocalExecutor:
                 barren += 1
                 if barren > 3:
                     raise RuntimeError("local worker processes keep dying without finishing a "
-                                       "point; run with --executor serial to see why")
+                                       "point; run with executor='serial' to see why")
                 if len(broken) == 1:
                     barren = 0
                     yield broken[0][0], ("failed", {}, "the worker process died while computing "
@@ -210,15 +210,15 @@ class DaskExecutor:
         try:
             import distributed
         except ImportError:
-            raise CaseError("--executor dask needs the 'distributed' package "
-                            "(pip install dask distributed)") from None
+            raise CaseError("executor='dask' needs dask and distributed: install "
+                            "gearsim[dask] (pip install 'gearsim[dask]')") from None
         from gearsim.jobs.dask_plugin import register_blas_limit
         self._own = []
         if client is None and scheduler:
             try:
                 client = distributed.Client(scheduler, timeout="20s")
             except (OSError, TimeoutError) as exc:
-                raise CaseError(f"--scheduler {scheduler}: cannot connect "
+                raise CaseError(f"scheduler={scheduler!r}: cannot connect "
                                 f"({exception_reason(exc)})") from None
             self._own = [client]
         elif client is None:
@@ -308,15 +308,16 @@ def make_executor(executor="serial", workers: int | None = None, scheduler: str 
             raise TypeError(f"executor {executor!r} has no run(func, items) method")
         return executor
     if executor not in EXECUTORS:
-        raise CaseError(f"--executor {executor} is not known; use one of {', '.join(EXECUTORS)}")
+        raise CaseError(f"executor={executor!r} is not known; use one of "
+                        f"{', '.join(EXECUTORS)}")
     if workers is not None and (isinstance(workers, bool) or int(workers) < 1):
-        raise CaseError(f"--workers {workers} must be a whole number >= 1")
+        raise CaseError(f"workers={workers!r} must be a whole number >= 1")
     if scheduler and executor != "dask":
-        raise CaseError(f"--scheduler {scheduler} applies to --executor dask only "
-                        f"(here --executor {executor})")
+        raise CaseError(f"scheduler={scheduler!r} applies to executor='dask' only "
+                        f"(here executor={executor!r})")
     if executor == "serial":
         if workers not in (None, 1):
-            raise CaseError(f"--workers {workers} does not apply to --executor serial")
+            raise CaseError(f"workers={workers!r} does not apply to executor='serial'")
         return SerialExecutor()
     if executor == "local":
         return LocalExecutor(workers)

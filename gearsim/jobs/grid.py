@@ -10,17 +10,15 @@ A plain list of dicts is also a sweep space (:func:`as_space`); its dataset has 
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass
 
 import numpy as np
 
+from gearsim.case.units import split_range
 from gearsim.errors import CaseError
 
-#: Most points a --vary axis may have.
+#: Most points a sweep axis may have.
 MAX_AXIS_POINTS = 100_000
-_NUMBER = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
-_PART = re.compile(rf"^\s*({_NUMBER})\s*(.*?)\s*$")
 
 
 @dataclass(frozen=True)
@@ -175,63 +173,48 @@ def space_from_dict(data: dict):
     return PointList(tuple(data["points"]))
 
 
-def parse_axis(text: str, option: str = "--vary") -> tuple:
-    """Read ``NAME=START:STOP:N[unit]`` or ``NAME=V1,V2,...[unit]``.
+def parse_axis(text: str, option: str = "vary", *, n_default: int | None = None) -> tuple:
+    """Read ``NAME=START:STOP:N[unit]`` or ``NAME=V1,V2,...[unit]`` (a case-field axis).
 
-    ``START:STOP:N`` gives ``N`` evenly spaced values from START to STOP, both included. A unit
-    may follow the last number (``0.5:2.0:16GN/m^2``) or every number; it must be the same on
-    all of them.
+    ``START:STOP:N`` gives ``N`` evenly spaced values from START to STOP, both included
+    (``START:STOP`` gives ``n_default`` when that is set). A unit may follow the last number
+    (``0.5:2.0:16GN/m^2``) or every number; it must be the same on all of them. The text after
+    ``=`` is read by :func:`gearsim.case.units.split_range`, the one range reader.
+
+    Parameters
+    ----------
+    text : str
+    option : str
+        The argument's name, used in messages (``"vary"``).
+    n_default : int, optional
 
     Returns
     -------
     name : str
     values : ndarray
+        In ``unit``.
     unit : str
         "" when none is given.
 
     Raises
     ------
     CaseError
-        Naming the option, the text and what is allowed.
+        Naming the argument, the text and what is allowed.
     """
     hint = "write NAME=START:STOP:N[unit] (e.g. meshes[0].stiffness_per_length=0.5:2.0:16GN/m^2) " \
            "or NAME=V1,V2,...[unit]"
+    label = f"{option} {text}"
     if "=" not in text:
-        raise CaseError(f"{option} {text}: no '='; {hint}")
+        raise CaseError(f"{label}: no '='; {hint}")
     name, spec = (s.strip() for s in text.split("=", 1))
     if not name:
-        raise CaseError(f"{option} {text}: no field name before '='; {hint}")
-    ranged = ":" in spec
-    parts = spec.split(":") if ranged else spec.split(",")
-    if ranged and len(parts) != 3:
-        raise CaseError(f"{option} {text}: {spec!r} has {len(parts)} ':'-separated parts; {hint}")
-    numbers, units = [], []
-    for part in parts:
-        m = _PART.match(part)
-        if m is None:
-            raise CaseError(f"{option} {text}: {part.strip()!r} is not a number (with an optional "
-                            f"unit); {hint}")
-        numbers.append(m.group(1))
-        units.append(m.group(2))
-    given = {u for u in units if u}
-    if len(given) > 1:
-        raise CaseError(f"{option} {text}: the numbers carry different units "
-                        f"({', '.join(sorted(given))}); use one unit")
-    unit = given.pop() if given else ""
-    if ranged:
-        start, stop = float(numbers[0]), float(numbers[1])
-        if not re.fullmatch(r"\+?\d+", numbers[2]):
-            raise CaseError(f"{option} {text}: N = {numbers[2]} must be a whole number of points")
-        n = int(numbers[2])
-        if not 1 <= n <= MAX_AXIS_POINTS:
-            raise CaseError(f"{option} {text}: N = {n} must be between 1 and {MAX_AXIS_POINTS}")
-        if n > 1 and start == stop:
-            raise CaseError(f"{option} {text}: START and STOP are equal; N must then be 1")
-        values = np.linspace(start, stop, n) if n > 1 else np.array([start])
-    else:
-        values = np.array([float(x) for x in numbers])
-        if len(set(values.tolist())) != len(values):
-            raise CaseError(f"{option} {text}: a value is listed twice")
+        raise CaseError(f"{label}: no field name before '='; {hint}")
+    parts = split_range(spec, label, n_default=n_default, max_points=MAX_AXIS_POINTS, hint=hint)
+    if parts.spaced and parts.count > 1 and parts.numbers[0] == parts.numbers[1]:
+        raise CaseError(f"{label}: START and STOP are equal; N must then be 1")
+    values = parts.values()
+    if not parts.spaced and len(set(values.tolist())) != len(values):
+        raise CaseError(f"{label}: a value is listed twice")
     if not np.all(np.isfinite(values)):
-        raise CaseError(f"{option} {text}: values must be finite")
-    return name, values, unit
+        raise CaseError(f"{label}: values must be finite")
+    return name, values, parts.unit
