@@ -10,7 +10,8 @@
 #   3. build pins: a pip new enough for editable installs, and the build
 #      constraints used for scikits.odes (numpy == the venv's numpy, cython<3,
 #      setuptools<=64);
-#   4. gearsim itself: pip install -e '.[test]';
+#   4. gearsim itself: pip install -e '.[test]' -c .ci/constraints.txt (pyproject.toml has
+#      ranges; the constraints file pins the versions CI tests);
 #   5. scikits.odes==2.7.0 (SUNDIALS CVODE), built against the system SUNDIALS 6.x
 #      once and cached as a wheel under ~/.cache/gearsim/wheels.
 # SUNDIALS / scikits.odes are optional: if they cannot be installed the script prints
@@ -21,6 +22,8 @@
 #   GEARSIM_REQUIRE_SUNDIALS=1   fail if scikits.odes cannot be installed
 #   GEARSIM_SKIP_APT=1           never call apt-get (install system packages yourself)
 #   GEARSIM_WHEEL_CACHE=DIR      where the built scikits.odes wheel is kept
+#   GEARSIM_CONSTRAINTS=FILE     pip constraints for step 4 (default .ci/constraints.txt;
+#                                "none": only pyproject.toml's ranges)
 #   SUNDIALS_INST / SUNDIALS_INCLUDEDIR / SUNDIALS_LIBDIR
 #                                a SUNDIALS 6.x outside /usr (read by scikits.odes' build)
 set -euo pipefail
@@ -144,17 +147,23 @@ fi
 step_done "build pins: pip $("$VPY" -m pip --version | awk '{print $2}')"
 
 # -------------------------------------------------------------------- gearsim itself
-# Reinstall only when pyproject.toml changed since the last successful install.
+# Reinstall only when pyproject.toml or the constraints changed since the last successful install.
+CONSTRAINTS="${GEARSIM_CONSTRAINTS:-$ROOT/.ci/constraints.txt}"
+CONSTRAINT_ARGS=()
+if [[ "$CONSTRAINTS" != "none" ]]; then
+    [[ -f "$CONSTRAINTS" ]] || die "constraints file $CONSTRAINTS not found (GEARSIM_CONSTRAINTS=none installs without one)"
+    CONSTRAINT_ARGS=(-c "$CONSTRAINTS")
+fi
 STAMP="$VENV/.gearsim-install-stamp"
-want_stamp="$(sha256sum pyproject.toml | cut -d' ' -f1) $ROOT"
+want_stamp="$(cat pyproject.toml ${CONSTRAINT_ARGS[1]:+"${CONSTRAINT_ARGS[1]}"} | sha256sum | cut -d' ' -f1) $ROOT"
 if [[ -f "$STAMP" && "$(cat "$STAMP")" == "$want_stamp" ]] &&
-    "$VPY" -c 'import gearsim, solvers, pytest, hypothesis' >/dev/null 2>&1; then
+    "$VPY" -c 'import gearsim, solvers, pytest, hypothesis, tomli_w, distributed' >/dev/null 2>&1; then
     step_done "gearsim: already installed (pyproject.toml unchanged)"
 else
-    "$VPY" -m pip install -e '.[test]' >"$TMP/pip-install.log" 2>&1 ||
-        { tail -n 30 "$TMP/pip-install.log" >&2; die "pip install -e '.[test]' failed"; }
+    "$VPY" -m pip install -e '.[test]' "${CONSTRAINT_ARGS[@]}" >"$TMP/pip-install.log" 2>&1 ||
+        { tail -n 30 "$TMP/pip-install.log" >&2; die "pip install -e '.[test]' ${CONSTRAINT_ARGS[*]} failed"; }
     echo "$want_stamp" >"$STAMP"
-    step_done "gearsim: pip install -e '.[test]'"
+    step_done "gearsim: pip install -e '.[test]' ${CONSTRAINT_ARGS[*]}"
 fi
 
 # ---------------------------------------------------------------------- scikits.odes

@@ -139,3 +139,46 @@ def test_numba_cache_is_reused_by_a_second_process(tmp_path):
 
     assert run() == (0, 1)
     assert run() == (1, 0)
+
+
+# ------------------------------------------------------------------ declared dependencies
+def _pyproject():
+    import tomllib
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with open(os.path.join(root, "pyproject.toml"), "rb") as fh:
+        return root, tomllib.load(fh)["project"]
+
+
+def test_dependencies_are_ranges_and_cover_the_imports():
+    """pyproject.toml pins nothing exactly (pins live in .ci/constraints.txt), and every
+    third-party package that gearsim/ or solvers/ imports is a dependency or in an extra;
+    pandas and h5py, never imported, are not direct dependencies."""
+    import ast
+    from packaging.requirements import Requirement
+    root, project = _pyproject()
+    reqs = [Requirement(r) for r in project["dependencies"]]
+    extras = {k: [Requirement(r) for r in v] for k, v in project["optional-dependencies"].items()}
+    for r in reqs + [r for v in extras.values() for r in v]:
+        assert not any(s.operator in ("==", "===") for s in r.specifier), str(r)
+    core = {r.name.lower() for r in reqs}
+    optional = {r.name.lower() for v in extras.values() for r in v}
+    assert not {"pandas", "h5py", "dask", "distributed"} & core
+    assert {"dask", "distributed"} <= {r.name.lower() for r in extras["dask"]}
+    assert {"dask", "distributed", "pytest", "hypothesis"} <= {r.name.lower()
+                                                              for r in extras["test"]}
+    dist = {"tomli_w": "tomli-w", "scikits": "scikits.odes", "skfem": "scikit-fem"}
+    imported = set()
+    for pkg in ("gearsim", "solvers"):
+        for d, _, files in os.walk(os.path.join(root, pkg)):
+            for f in files:
+                if f.endswith(".py"):
+                    with open(os.path.join(d, f), encoding="utf-8") as fh:
+                        tree = ast.parse(fh.read())
+                    for node in ast.walk(tree):
+                        if isinstance(node, ast.Import):
+                            imported |= {a.name.split(".")[0] for a in node.names}
+                        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+                            imported.add(node.module.split(".")[0])
+    third = {m for m in imported - set(sys.stdlib_module_names) if m not in ("gearsim", "solvers")}
+    missing = {m for m in third if dist.get(m, m).lower() not in core | optional}
+    assert not missing, f"imported but not declared in pyproject.toml: {sorted(missing)}"

@@ -195,3 +195,13 @@ def test_complex_outputs_and_point_lists(tmp_path):
     assert list(ds["freq"].values) == [10.0, 20.0]
     np.testing.assert_array_equal(ds["h"].values[1], [1 - 1j, -1 - 2j])
     assert list(ds["label"].values) == ["a", "b", "c"] and list(ds["x"].values) == [2, -1, 0.5]
+
+
+def test_dask_executor_without_dask_says_what_to_install(monkeypatch):
+    """Without distributed installed, executor='dask' is a CaseError naming gearsim[dask]."""
+    import sys
+
+    from gearsim.jobs import make_executor
+    monkeypatch.setitem(sys.modules, "distributed", None)   # import distributed -> ImportError
+    with pytest.raises(CaseError, match=r"install gearsim\[dask\]"):
+        make_executor("dask")
