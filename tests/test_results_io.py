@@ -12,7 +12,7 @@ import xarray as xr
 
 from gearsim.cli import main, translate
 from gearsim.errors import CaseError
-from gearsim.results.io import load_result, plot_dataset, plot_dims, save_result
+from gearsim.results.io import load_result, plot_dataset, plotted_dims, save_result
 
 
 def _sweep(two_d: bool):
@@ -56,7 +56,7 @@ def test_plot_dataset_without_sweep_dims_and_errors():
     a 2-D sweep with a further dimension needs sel; messages name the arguments."""
     import matplotlib.pyplot as plt
     ds = xr.Dataset({"x": ("frequency", np.arange(4.0))}, coords={"frequency": np.arange(4.0)})
-    assert plot_dims(ds) == ("x", ("frequency",), ())
+    assert plotted_dims(ds) == ("x", ("frequency",), ())
     plot_dataset(ds)
     with pytest.raises(CaseError, match=r"sel=\{'mode': VALUE\}"):
         plot_dataset(_sweep(True))

@@ -76,7 +76,8 @@ def translate(message: str, flags: dict | None = None) -> str:
 
 def command_flags(parser: argparse.ArgumentParser) -> dict:
     """``{argument name: flag}`` for a (sub)command parser: each option's ``dest`` and its long
-    name with ``_`` for ``-`` (``n_modes`` and ``modes`` -> ``--modes``), plus :data:`ENGINE_FLAGS`."""
+    name with ``_`` for ``-`` (``n_modes`` and ``modes`` -> ``--modes``), plus
+    :data:`ENGINE_FLAGS`."""
     out = dict(ENGINE_FLAGS)
     for action in parser._actions:
         longs = [o for o in action.option_strings if o.startswith("--")]

@@ -92,13 +92,13 @@ def result_sweep_dims(ds) -> tuple:
     return tuple(json.loads(ds.attrs["sweep_dims"]))
 
 
-def plot_variables(ds) -> list:
+def plottable_variables(ds) -> list:
     """Names of the plottable (numeric) variables."""
     return [v for v in ds.data_vars if v not in ("status", "reason")
             and np.asarray(ds[v].values).dtype.kind in "iufcb"]
 
 
-def plot_dims(ds, var: str | None = None, sel: dict | None = None) -> tuple:
+def plotted_dims(ds, var: str | None = None, sel: dict | None = None) -> tuple:
     """What :func:`plot_dataset` would draw for ``var`` after ``sel``.
 
     Returns
@@ -138,7 +138,7 @@ def plot_dataset(ds, var: str | None = None, sel: dict | None = None, ax=None):
     sweeps, one line per value of the variable's own dimension such as ``mode``, failed points
     marked) or an image with contours (2-D sweeps).
 
-    Draws on the given axes (or a new figure's, :func:`gearsim.results.base.new_axes`); never
+    Draws on the given axes (or a new figure's, as :func:`gearsim.results.base.new_axes`); never
     saves a file or changes the matplotlib backend.
 
     Parameters
@@ -162,13 +162,14 @@ def plot_dataset(ds, var: str | None = None, sel: dict | None = None, ax=None):
         For an unknown variable or dimension, or a selection that leaves too many dimensions
         (a 2-D sweep with a further dimension needs ``sel`` for it: one image per axes).
     """
-    from gearsim.results.base import new_axes
-    var, sdims, other = plot_dims(ds, var, sel)
+    var, sdims, other = plotted_dims(ds, var, sel)
     da, _ = _variable(ds, var, sel)
     if len(sdims) == 2 and other:
         raise CaseError(f"{var}: a 2-D sweep with the further dimension {other[0]} needs one "
                         f"image per value: choose one with sel={{{other[0]!r}: VALUE}}")
-    ax = new_axes(ax)
+    if ax is None:  # as gearsim.results.base.new_axes (not imported: base imports this module)
+        import matplotlib.pyplot as plt
+        _, ax = plt.subplots()
     if len(sdims) == 1:
         _line_plot(ax, ds, da, sdims[0], other, _select_status(ds, da), var)
     else:
@@ -180,7 +181,7 @@ def plot_dataset(ds, var: str | None = None, sel: dict | None = None, ax=None):
 
 def _variable(ds, var, sel):
     """``(DataArray of var after sel, magnitude if complex; var name)``."""
-    names = plot_variables(ds)
+    names = plottable_variables(ds)
     if not names:
         raise CaseError("the result has no numeric variable to plot (every point failed?)")
     var = var or names[0]

@@ -49,10 +49,10 @@ def parse_sel(items) -> dict:
 def run(args) -> int:
     """Run the subcommand; returns the exit status (CaseError for bad input)."""
     import gearsim
-    from gearsim.results.io import plot_dims, plot_variables
+    from gearsim.results.io import plotted_dims, plottable_variables
 
     ds = gearsim.open_result(args.result).to_dataset()
-    names = plot_variables(ds)
+    names = plottable_variables(ds)
     if args.list:
         for v in names:
             units = ds[v].attrs.get("units", "")
@@ -63,7 +63,7 @@ def run(args) -> int:
                         f"{', '.join(names)}")
     sel = parse_sel(args.sel)
     try:
-        var, sweep, other = plot_dims(ds, args.var, sel)
+        var, sweep, other = plotted_dims(ds, args.var, sel)
     except CaseError as exc:
         raise CaseError(str(exc).replace("sel={DIM: VALUE}", "--sel DIM=VALUE")) from None
     panels = [{}]
