@@ -109,7 +109,7 @@ def test_existing_results_are_not_overwritten_or_mixed(tmp_path):
     out = str(tmp_path / "s.nc")
     grid = Grid((Axis("x", (1.0, 2.0, 3.0)),))
     run_sweep(synthetic_point, grid, out, case_text="a = 1\n", keep_parts=True)
-    with pytest.raises(CaseError, match="holds an unfinished sweep: add --resume"):
+    with pytest.raises(CaseError, match="holds an unfinished sweep: add resume=True"):
         run_sweep(synthetic_point, grid, out, case_text="a = 1\n")
     other = Grid((Axis("x", (1.0, 2.0, 4.0)),))
     with pytest.raises(CaseError, match=r"its grid differs \(stored: x = 1.0:3.0:3; now: x = "
@@ -123,7 +123,7 @@ def test_existing_results_are_not_overwritten_or_mixed(tmp_path):
     again = run_sweep(synthetic_point, grid, out, case_text="a = 1\n", resume=True)
     assert again.computed == [] and again.reused == 3
     assert not os.path.exists(parts_folder(out))  # consolidated: the parts are gone
-    with pytest.raises(CaseError, match="exists: add --overwrite"):
+    with pytest.raises(CaseError, match="exists: add overwrite=True"):
         run_sweep(synthetic_point, grid, out, case_text="a = 1\n")
     done = run_sweep(synthetic_point, grid, out, case_text="a = 1\n", resume=True)
     assert done.computed == []  # a finished result resumed: nothing to do
@@ -195,3 +195,13 @@ def test_complex_outputs_and_point_lists(tmp_path):
     assert list(ds["freq"].values) == [10.0, 20.0]
     np.testing.assert_array_equal(ds["h"].values[1], [1 - 1j, -1 - 2j])
     assert list(ds["label"].values) == ["a", "b", "c"] and list(ds["x"].values) == [2, -1, 0.5]
+
+
+def test_dask_executor_without_dask_says_what_to_install(monkeypatch):
+    """Without distributed installed, executor='dask' is a CaseError naming gearsim[dask]."""
+    import sys
+
+    from gearsim.jobs import make_executor
+    monkeypatch.setitem(sys.modules, "distributed", None)   # import distributed -> ImportError
+    with pytest.raises(CaseError, match=r"install gearsim\[dask\]"):
+        make_executor("dask")
