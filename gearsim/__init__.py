@@ -15,7 +15,7 @@ See :mod:`gearsim.model` for the argument conventions and ``docs/architecture.md
 pipeline (case -> elements -> assembly -> analyses -> results).
 """
 
-__version__ = "0.1.0"
+from gearsim.version import __version__
 
 _LAZY = {
     "load": ("gearsim.model", "load"),

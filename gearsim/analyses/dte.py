@@ -207,7 +207,7 @@ class DTEResult(Result):
         fractions); ``speed`` [rad/s] and ``torque`` [N m] are scalar coordinates."""
         import xarray as xr
 
-        import gearsim
+        from gearsim.version import __version__
         meshes = self.meshes
         H = max(c.size for c in self.spectrum.values())
         spec = np.full((len(meshes), H), np.nan + 0j)
@@ -261,7 +261,7 @@ class DTEResult(Result):
             "gearsim_result": self.kind, "kind": "dte", "case_name": self.case_name,
             "case_toml": self.case_toml,
             "case_hash": hashlib.sha256(self.case_toml.encode()).hexdigest(),
-            "gearsim_version": gearsim.__version__, "sweep_dims": json.dumps(["sample"]),
+            "gearsim_version": __version__, "sweep_dims": json.dumps(["sample"]),
             "backend": self.backend, "nonlinear": int(self.nonlinear),
             "rotation_terms": int(self.rotation_terms), "n_periods": int(self.n_periods),
             "period_s": self.period, "section_error": self.error, "closure": self.closure,

@@ -189,7 +189,7 @@ class RunupResult(Result):
         sweep dimension, with the block's ``time`` [s] and index."""
         import xarray as xr
 
-        import gearsim
+        from gearsim.version import __version__
         meshes = self.meshes
         nb = self.speed.size
         tracks = np.array([self.tracks[m] for m in meshes]).reshape(len(meshes), nb,
@@ -225,7 +225,7 @@ class RunupResult(Result):
             "gearsim_result": self.kind, "kind": "runup", "case_name": self.case_name,
             "case_toml": self.case_toml,
             "case_hash": hashlib.sha256(self.case_toml.encode()).hexdigest(),
-            "gearsim_version": gearsim.__version__, "sweep_dims": json.dumps(["speed"]),
+            "gearsim_version": __version__, "sweep_dims": json.dumps(["speed"]),
             "speed_from_rad_s": self.speed_from, "speed_to_rad_s": self.speed_to,
             "duration_s": self.duration, "torque_N_m": self.torque, "backend": self.backend,
             "nonlinear": int(self.nonlinear), "status": self.status,

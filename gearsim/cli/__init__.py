@@ -16,7 +16,7 @@ import importlib
 import re
 import sys
 
-from gearsim import __version__
+from gearsim.version import __version__
 from gearsim.errors import CaseError
 
 #: Preferred order in --help; any other module in gearsim/commands is added after these.

@@ -325,5 +325,5 @@ def _remove_previous(out: str, store: PartStore) -> None:
 
 
 def _version() -> str:
-    from gearsim import __version__
+    from gearsim.version import __version__
     return __version__

@@ -22,7 +22,7 @@ import numpy as np
 
 from gearsim.analyses.campbell import order_lines
 
-from gearsim import __version__
+from gearsim.version import __version__
 
 RPM = 2 * np.pi / 60
 
