@@ -41,6 +41,9 @@ from solvers.errors import SolverError
 RPM = 60.0 / (2.0 * math.pi)
 
 #: What to give when the model has no damping (argument names of the API, not CLI flags).
+#: How :func:`dte` finds the periodic steady state.
+STEADY_METHODS = ("auto", "shooting", "transient")
+
 NO_DAMPING = ("the model has no damping, so no steady state: give damping (the modal ratio, "
               "e.g. 0.05), [damping] modal_ratio or meshes[].damping_ratio")
 
@@ -86,6 +89,10 @@ class DTEResult(Result):
     x, v : (S, n_r) arrays
         The state at the samples (elastic modal coordinates of the reduced system; not kept
         in the result file).
+    method : str
+        ``"shooting"`` or ``"transient"``: how the steady state was found.
+    floquet_multipliers : complex array
+        The orbit's Floquet multipliers (shooting; empty for the transient method).
     """
 
     kind = "dte"
@@ -118,6 +125,16 @@ class DTEResult(Result):
     x: np.ndarray | None = None
     v: np.ndarray | None = None
     harmonics: int = 10
+    method: str = "transient"
+    floquet_multipliers: np.ndarray = field(default_factory=lambda: np.zeros(0, complex))
+
+    @property
+    def max_multiplier(self) -> float:
+        """``max |mu|`` of the periodic orbit's Floquet multipliers (above 1: the periodic
+        solution exists but is unstable, a parametric resonance); NaN when not computed (the
+        transient method)."""
+        m = np.asarray(self.floquet_multipliers)
+        return float(np.abs(m).max()) if m.size else float("nan")
 
     # ------------------------------------------------------------------ figures
     @property
@@ -158,7 +175,10 @@ class DTEResult(Result):
             return self.mesh_summary(mesh)
         out = {"case": self.case_name, "speed_rad_s": float(self.speed),
                "torque_N_m": float(self.torque), "backend": self.backend,
-               "nonlinear": bool(self.nonlinear), "n_periods": int(self.n_periods)}
+               "nonlinear": bool(self.nonlinear), "n_periods": int(self.n_periods),
+               "method": self.method,
+               "max_multiplier": (self.max_multiplier if np.size(self.floquet_multipliers)
+                                  else None)}
         units = {"dte_mean": "m", "dte_rms": "m", "dte_peak_to_peak": "m",
                  "mesh_force_max": "N", "static_mesh_force": "N", "dynamic_factor": ""}
         for m in self.meshes:
@@ -268,7 +288,12 @@ class DTEResult(Result):
             "wall_time_s": self.wall_time, "settings": json.dumps(self.settings),
             "mesh_harmonics": json.dumps(self.mesh_harmonics),
             "bearing_labels": json.dumps(self.bearing_labels),
+            "steady_state_method": self.method,
             "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
+        if np.size(self.floquet_multipliers):
+            ds["floquet_multiplier"] = ("multiplier", np.asarray(self.floquet_multipliers),
+                                        {"units": "1", "long_name": "Floquet multiplier of the "
+                                         "periodic orbit"})
         return ds
 
     @classmethod
@@ -313,7 +338,10 @@ class DTEResult(Result):
                    closure=float(ds.attrs.get("closure", np.nan)), history=np.zeros(0),
                    wall_time=float(ds.attrs.get("wall_time_s", 0.0)),
                    settings=json.loads(ds.attrs.get("settings", "{}")),
-                   case_toml=ds.attrs.get("case_toml", ""), harmonics=int(ds.sizes["order"]))
+                   case_toml=ds.attrs.get("case_toml", ""), harmonics=int(ds.sizes["order"]),
+                   method=ds.attrs.get("steady_state_method", "transient"),
+                   floquet_multipliers=(ds["floquet_multiplier"].values.astype(complex)
+                                        if "floquet_multiplier" in ds else np.zeros(0, complex)))
 
     def _cycles(self, mesh):
         return np.append(self.tau, 2 * np.pi) / (2 * np.pi) * self.mesh_harmonics.get(mesh, 1)
@@ -409,7 +437,7 @@ def dte(model, speed=None, torque=None, *, damping=None, nonlinear: bool = False
         samples: int = 32, harmonics: int = 10, tol: float | None = None,
         max_periods: int = 2000, rtol: float = 1e-8, max_step=None,
         steps_per_period: int | None = None, output_samples: int | None = None,
-        options: dict | None = None, progress=None) -> DTEResult:
+        options: dict | None = None, method: str = "auto", progress=None) -> DTEResult:
     """Steady-state DTE, mesh and bearing forces at one speed and torque (Vinayak & Singh
     1998, §3.3: the LTV / NLTV model of eqs. 12, 17, 23, 35 on its elastic modes, integrated to
     its periodic steady state).
@@ -453,6 +481,15 @@ def dte(model, speed=None, torque=None, *, damping=None, nonlinear: bool = False
         Samples of the response per base period (default ``max(2 n_tau, 8 harmonics N_max)``).
     options : dict, optional
         Backend options (:func:`solvers.ode.integrate`).
+    method : {"auto", "shooting", "transient"}
+        How the periodic steady state is found. ``"shooting"``: for the LTV model one linear
+        solve with the monodromy matrix, ``x0 = (I - Phi)^-1 x_p(T)``
+        (:func:`solvers.shooting.periodic_orbit`; the Floquet multipliers come with it); for
+        the NLTV model Newton on the period map with contact events, started from a short
+        transient. ``"transient"``: integrate period by period until the Poincare section
+        repeats to ``tol`` (:func:`solvers.steady_state.steady_state`). ``"auto"``: shooting
+        for the LTV model with ``backend="auto"``; transient for the NLTV model (its Newton
+        flow is not compiled yet) or when an integrator ``backend`` is named.
     progress : bool, optional
         Progress bar on stderr (None: when stderr is a terminal).
 
@@ -477,7 +514,8 @@ def dte(model, speed=None, torque=None, *, damping=None, nonlinear: bool = False
                       max_frequency=max_frequency, samples=samples, harmonics=harmonics,
                       tol=tol, max_periods=max_periods, rtol=rtol, max_step=max_step,
                       steps_per_period=steps_per_period, output_samples=output_samples,
-                      options=options, progress=progress, case_text=model.text)
+                      options=options, method=method, progress=progress,
+                      case_text=model.text)
 
 
 def dte_of_lti(lti, speed: float | None, torque: float | None, *, nonlinear: bool = False,
@@ -497,7 +535,7 @@ def solve_dte(gs: GearSystem, *, backend: str = "auto", harmonics: int = 10,
               tol: float | None = None, max_periods: int = 2000, rtol: float = 1e-8,
               max_step=None, steps_per_period: int | None = None,
               output_samples: int | None = None, options: dict | None = None, progress=None,
-              case_text: str = "") -> DTEResult:
+              method: str = "auto", case_text: str = "") -> DTEResult:
     """The periodic steady state of a prepared reduced system (the solver options of
     :func:`dte`; ``case_text`` is recorded in the result)."""
     from solvers.ode import compile_system, resolve_backend
@@ -515,6 +553,10 @@ def solve_dte(gs: GearSystem, *, backend: str = "auto", harmonics: int = 10,
     max_step = as_si(max_step, "time", "max_step", positive=True)
     if not has_damping(gs):
         raise CaseError(NO_DAMPING)
+    if method not in STEADY_METHODS:
+        raise CaseError(f"method = {method!r}: one of {', '.join(STEADY_METHODS)}")
+    if method == "auto":   # a named integrator means: integrate with it
+        method = "transient" if gs.nonlinear or backend != "auto" else "shooting"
     try:
         name = resolve_backend(backend)
     except ValueError as exc:
@@ -544,17 +586,26 @@ def solve_dte(gs: GearSystem, *, backend: str = "auto", harmonics: int = 10,
         kw["progress"] = tick
     start = time.perf_counter()
     try:
-        ss = steady_state(cs, backend=name, tol=tol, max_periods=max_periods, samples=S, **kw)
+        if method == "shooting":
+            from solvers.shooting import periodic_orbit
+            ss = periodic_orbit(cs, method="newton" if gs.nonlinear else "linear",
+                                backend=name, samples=S, tol=min(tol, 1e-10), **kw)
+        else:
+            ss = steady_state(cs, backend=name, tol=tol, max_periods=max_periods, samples=S,
+                              **kw)
     except IntegrationFailed as exc:
         raise integration_failure(exc, where, name) from None
     except SteadyStateNotReached as exc:
         raise DTEFailed(f"{where}: {exc}".rstrip(".") + "; try more damping, more "
                         "max_periods, or the other model (nonlinear on/off)") from None
+    except SolverError as exc:
+        how = "periodic orbit by shooting" if method == "shooting" else "steady state"
+        raise DTEFailed(f"{where}: {how} failed: {exc}") from None
     finally:
         bar.close()
     wall = time.perf_counter() - start
     return _result(gs, ss, name, S, harmonics, wall, case_text,
-                   {"tol": tol, "rtol": rtol, "max_step": max_step, "options": opts,
+                   {"method": method, "tol": tol, "rtol": rtol, "max_step": max_step, "options": opts,
                     "samples": gs.info["samples"], "output_samples": S,
                     "damping": gs.model.case.modal_damping_ratio,
                     "max_frequency": gs.info["max_frequency"],
@@ -623,4 +674,6 @@ def _result(gs, ss, backend, S, harmonics, wall, case_text, settings) -> DTEResu
                      n_periods=int(ss.n_periods), error=float(ss.error),
                      closure=float(ss.closure), history=np.asarray(ss.history), wall_time=wall,
                      settings=settings, case_toml=case_text, x=ss.x, v=ss.v,
-                     harmonics=int(harmonics))
+                     harmonics=int(harmonics), method=settings.get("method", "transient"),
+                     floquet_multipliers=np.asarray(getattr(ss, "multipliers", ()),
+                                                    dtype=complex))
