@@ -37,36 +37,48 @@ def blank_displacements(model, q: np.ndarray, gear: int, n_r: int = 24, n_beta: 
     return disp.reshape(shape + (3,)), x.reshape(shape), y.reshape(shape), inside.reshape(shape)
 
 
-def plot_mode_shapes(model, result, path: str, modes=None, columns: int = 4) -> str:
-    """Write a figure of the mode shapes ``modes`` (indices; default the first 8 elastic)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def plot_mode_shape(model, result, k: int, ax):
+    """Draw mode ``k`` (0-based index into ``result``) of the LTI ``model`` on ``ax``: each
+    blank coloured by its axial displacement (normalised to the largest), its outer edge
+    displaced by the in-plane motion; returns ``ax``."""
+    f = result.frequencies_hz
+    span = np.ptp(model.centres[:, :2], axis=0).max() + 2 * max(g.blank.outer_radius
+                                                                for g in model.case.gears)
+    q = result.shapes[:, k]
+    grids = [blank_displacements(model, q, i) for i in range(len(model.bodies))]
+    peak = max(np.abs(d).max() for d, *_ in grids) or 1.0
+    scale = 0.08 * span / peak
+    for d, x, y, hole in grids:
+        w = np.where(hole, np.nan, d[..., 2] / peak)
+        ax.pcolormesh(x, y, w, cmap="RdBu_r", vmin=-1, vmax=1, shading="gouraud")
+        ax.plot(x[-1] + scale * d[-1, :, 0], y[-1] + scale * d[-1, :, 1], "k-", lw=0.8)
+        ax.plot(x[0], y[0], "k-", lw=0.5)
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    ax.set_title(f"{k + 1}: {f[k]:.0f} Hz\n{result.labels[k]}", fontsize=8)
+    return ax
+
+
+def plot_mode_shapes(model, result, modes=None, fig=None, columns: int = 4):
+    """A figure of the mode shapes ``modes`` (0-based indices; default the first 8 elastic
+    modes), on ``fig`` (cleared) or a new figure; returns the figure (nothing is saved)."""
     f = result.frequencies_hz
     if modes is None:
         modes = [k for k in range(len(f)) if f[k] > 0][:8]
     modes = list(modes)
+    columns = max(1, min(columns, len(modes) or 1))
     rows = max(1, math.ceil(len(modes) / columns))
-    fig, axes = plt.subplots(rows, columns, figsize=(3.2 * columns, 3.0 * rows), squeeze=False)
-    span = np.ptp(model.centres[:, :2], axis=0).max() + 2 * max(g.blank.outer_radius
-                                                                for g in model.case.gears)
+    if fig is None:
+        import matplotlib.pyplot as plt
+        fig = plt.figure(figsize=(3.2 * columns, 3.0 * rows))
+    else:
+        fig.clear()
+    axes = fig.subplots(rows, columns, squeeze=False)
     for ax in axes.ravel():
         ax.set_axis_off()
     for ax, k in zip(axes.ravel(), modes):
-        q = result.shapes[:, k]
-        grids = [blank_displacements(model, q, i) for i in range(len(model.bodies))]
-        peak = max(np.abs(d).max() for d, *_ in grids) or 1.0
-        scale = 0.08 * span / peak
-        for d, x, y, hole in grids:
-            w = np.where(hole, np.nan, d[..., 2] / peak)
-            ax.pcolormesh(x, y, w, cmap="RdBu_r", vmin=-1, vmax=1, shading="gouraud")
-            ax.plot(x[-1] + scale * d[-1, :, 0], y[-1] + scale * d[-1, :, 1], "k-", lw=0.8)
-            ax.plot(x[0], y[0], "k-", lw=0.5)
-        ax.set_aspect("equal")
-        ax.set_title(f"{k + 1}: {f[k]:.0f} Hz\n{result.labels[k]}", fontsize=8)
+        plot_mode_shape(model, result, k, ax)
     fig.suptitle(f"{model.case.name}: mode shapes (colour: axial displacement; line: "
                  f"in-plane edge motion)", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return fig

@@ -8,7 +8,8 @@ import os
 
 import numpy as np
 
-from gearsim.case.loader import load_case
+import gearsim
+from gearsim.cli.commands._figure import save, use_agg
 from gearsim.errors import CaseError
 from gearsim.case.units import to_si
 
@@ -63,47 +64,39 @@ def parse_range(text: str, option: str = "--orientation") -> np.ndarray:
 
 
 def run(args) -> int:
-    from gearsim.analyses.modal import run_modal
-    from gearsim.assembly.lti import build_lti_model
-    case = load_case(args.case)
+    if args.plot:
+        use_agg()
+    model = gearsim.load(args.case)
     if args.rigid:
-        from gearsim.case.spec import with_rigid_bodies
-        case = with_rigid_bodies(case)
-    n_modes = args.modes
+        model = model.rigid()
     if args.convergence:
-        from gearsim.analyses.studies import convergence_study
-        if not any(g.body.model == "plate" for g in case.gears):
-            raise CaseError("--convergence needs at least one gear with body.model = plate")
-        bases = [(3, 5), (4, 7), (5, 8), (7, 11), (9, 13), (11, 15)]
-        study = convergence_study(case, bases, n_modes or 16)
+        try:
+            study = model.convergence_study(n_modes=args.modes or 16)
+        except CaseError as exc:
+            raise CaseError(str(exc).replace("convergence_study", "--convergence")) from None
         print(json.dumps(study.to_dict(), indent=1) if args.json else study.table())
         return 0
-    model = build_lti_model(case)
     if args.orientation:
-        from gearsim.analyses.studies import orientation_study
-        study = orientation_study(model, parse_range(args.orientation), n_modes or 20)
+        study = model.orientation_study(parse_range(args.orientation), n_modes=args.modes or 20)
         if args.plot:
             os.makedirs(args.out, exist_ok=True)
-            study.plot(os.path.join(args.out, "orientation.png"))
+            save(study.plot().figure, os.path.join(args.out, "orientation.png"))
         if args.json:
             print(json.dumps(study.to_dict(), indent=1))
         else:
-            print(f"{case.name}: frequencies [Hz] against mesh position theta*")
-            print(f"{'theta*':>8} " + " ".join(f"{k + 1:>7}" for k in range(study.frequencies_hz.shape[1])))
-            for th, row in zip(study.theta, study.frequencies_hz):
-                print(f"{np.degrees(th):8.2f} " + " ".join(f"{x:7.1f}" for x in row))
-            print(f"{'spread':>8} " + " ".join(f"{x:7.2f}" for x in study.spread_hz()))
+            print(f"{model.case.name}: frequencies [Hz] against mesh position theta*")
+            print(study.table())
         return 0
-    result = run_modal(model, n_modes=n_modes)
+    result = model.modal(n_modes=args.modes)
     if args.plot:
-        from gearsim.results.plots import plot_mode_shapes
         os.makedirs(args.out, exist_ok=True)
-        plot_mode_shapes(model, result, os.path.join(args.out, "modes.png"))
+        save(result.plot_mode_shapes(), os.path.join(args.out, "modes.png"), dpi=110)
     if args.json:
         print(json.dumps(result.to_dict(), indent=1))
     else:
-        print(f"{case.name}: {len(result.frequencies_hz)} modes")
+        print(f"{model.case.name}: {len(result.frequencies_hz)} modes")
         print(result.table())
         if args.plot:
             print(f"mode shapes: {os.path.join(args.out, 'modes.png')}")
     return 0
+
