@@ -87,6 +87,6 @@ def test_modal_plot_and_frf_orientation(tmp_path, capsys):
     assert (tmp_path / "modes.png").stat().st_size > 10000
     assert main(["frf", case_path("paper", "assembly_IV.toml"), "--from", "gear1:85,0",
                  "--to", "gear1:85,0", "--points", "50", "--orientation", "0:60:30",
-                 "--out", str(tmp_path)]) == 0
+                 "--damping", "0.02", "--out", str(tmp_path)]) == 0
     rows = (tmp_path / "frf_orientation.csv").read_text().splitlines()
     assert len(rows) == 51 and rows[0].count("theta") == 3

@@ -19,7 +19,9 @@ import numpy as np
 from gearsim.elements.bodies.base import point_jacobian
 from gearsim.errors import CaseError
 from gearsim.elements.mesh.lti import global_shape, rotation_z
-from gearsim.case.units import to_si
+from gearsim.analyses.modal import lti_modes
+from gearsim.case.units import as_si, as_si_range, to_si
+from gearsim.results.base import Result, new_axes
 from solvers.frf import direct_receptance, modal_damping_matrix, modal_receptance
 
 DIRECTIONS = ("z", "r", "t", "x", "y")
@@ -39,7 +41,7 @@ class GearPoint:
                 f"{self.z * 1e3:.4g}mm:{self.direction}")
 
 
-def parse_point(text: str, case, option: str = "--from") -> GearPoint:
+def parse_point(text: str, case, option: str = "point") -> GearPoint:
     """Read ``GEAR:R,THETA[,Z][:DIR]`` (e.g. ``gear1:80mm,30deg`` or ``gear2:85,0,0:z``).
 
     Bare numbers are millimetres and degrees; units may be given (``"0.08 m"``).
@@ -97,15 +99,78 @@ def point_vector(model, point: GearPoint) -> np.ndarray:
     return vec
 
 
-@dataclass
-class FRFResult:
-    """Receptance between two points over frequency, with derived accelerance and mobility."""
+def as_point(value, case, name: str) -> GearPoint:
+    """A gear point from ``"GEAR:R,THETA[,Z][:DIR]"`` (bare numbers mm and degrees), a
+    :class:`GearPoint`, or a dict ``{"gear": ..., "radius": ..., "angle": ..., "z": ...,
+    "direction": ...}`` (quantities as pint strings, pint quantities or SI floats).
+
+    Raises
+    ------
+    CaseError
+        Naming ``name``, the value and what is allowed.
+    """
+    if isinstance(value, str):
+        return parse_point(value, case, name)
+    if isinstance(value, GearPoint):
+        spec = {"gear": value.gear, "radius": value.radius, "angle": value.angle, "z": value.z,
+                "direction": value.direction}
+    elif isinstance(value, dict):
+        spec = dict(value)
+    else:
+        raise CaseError(f"{name} = {value!r}: give 'GEAR:R,THETA[,Z][:DIR]' (e.g. "
+                        f"'{case.gears[0].name}:80mm,30deg') or a dict with gear, radius, angle")
+    unknown = set(spec) - {"gear", "radius", "angle", "z", "direction"}
+    if unknown or not {"gear", "radius", "angle"} <= set(spec):
+        raise CaseError(f"{name} = {value!r}: a point needs gear, radius and angle (and "
+                        f"optionally z, direction); got {', '.join(sorted(spec))}")
+    names = [g.name for g in case.gears]
+    gear = spec["gear"]
+    if gear not in names:
+        raise CaseError(f"{name} = {value!r}: {gear} is not a gear; gears: {', '.join(names)}")
+    direction = spec.get("direction", "z")
+    if direction not in DIRECTIONS:
+        raise CaseError(f"{name} = {value!r}: direction {direction} must be one of "
+                        f"{', '.join(DIRECTIONS)}")
+    r = as_si(spec["radius"], "length", f"{name} radius")
+    th = as_si(spec["angle"], "angle", f"{name} angle")
+    z = as_si(spec.get("z", 0.0), "length", f"{name} z")
+    blank = case.gear(gear).blank
+    if not blank.inner_radius <= r <= blank.outer_radius * (1 + 1e-12):
+        raise CaseError(f"{name} = {value!r}: radius {r * 1e3:.4g} mm must lie on the blank "
+                        f"({blank.inner_radius * 1e3:.4g} .. {blank.outer_radius * 1e3:.4g} mm)")
+    return GearPoint(gear, r, th, z, direction)
+
+
+@dataclass(repr=False, eq=False)
+class FRFResult(Result):
+    """Receptance between two points over frequency, with derived accelerance and mobility.
+
+    Attributes
+    ----------
+    frequency_hz : (n_freq,) array [Hz]
+    receptance : complex array [m/N]
+        ``(n_freq,)``, or ``(n_orientation, n_freq)`` when ``orientation`` is given.
+    response, load : GearPoint
+    method : str
+        ``"modal"`` (superposition, eqs. 46–47) or ``"direct"``.
+    damping_ratio : float
+        The modal damping ratio on every elastic mode (the case's ``[damping] modal_ratio``).
+    mesh_damping : bool
+        Whether the mesh damping ``C_m`` of eq. 35 acted.
+    orientation : array or None
+        Mesh positions theta* [rad] of the rows of ``receptance``.
+    """
+    kind = "frf"
+
     frequency_hz: np.ndarray
     receptance: np.ndarray        # complex, m/N
     response: GearPoint
     load: GearPoint
     method: str
     damping_ratio: float
+    mesh_damping: bool = False
+    orientation: np.ndarray | None = None
+    case_name: str = ""
 
     @property
     def omega(self) -> np.ndarray:
@@ -121,60 +186,155 @@ class FRFResult:
         """``i w H`` [(m/s)/N]."""
         return 1j * self.omega * self.receptance
 
+    def peaks_hz(self) -> list:
+        """Frequencies of the local maxima of |accelerance| (per orientation if given)."""
+        def peaks(mag):
+            return [float(self.frequency_hz[k]) for k in range(1, len(mag) - 1)
+                    if mag[k] > mag[k - 1] and mag[k] >= mag[k + 1]]
+        mag = np.abs(self.accelerance)
+        return peaks(mag) if mag.ndim == 1 else [peaks(m) for m in mag]
+
+    def describe(self) -> str:
+        return f"{self.response.describe()} / {self.load.describe()}"
+
+    def summary(self) -> dict:
+        p = self.peaks_hz()
+        out = {"case": self.case_name, "response": self.response.describe(),
+               "load": self.load.describe(), "method": self.method,
+               "damping_ratio": self.damping_ratio, "mesh_damping": self.mesh_damping,
+               "n_frequencies": int(self.frequency_hz.size),
+               "frequency_min_hz": float(self.frequency_hz[0]),
+               "frequency_max_hz": float(self.frequency_hz[-1])}
+        if self.orientation is None:
+            out["n_peaks"] = len(p)
+            out["first_peak_hz"] = p[0] if p else None
+            out["peak_receptance_m_per_N"] = float(np.abs(self.receptance).max())
+        else:
+            out["n_orientations"] = int(len(self.orientation))
+        return out
+
+    def to_dataset(self):
+        """``receptance_real``, ``receptance_imag`` [m/N] and ``accelerance_magnitude``
+        [(m/s^2)/N] over ``frequency`` [Hz] (and ``orientation`` [rad])."""
+        import xarray as xr
+        dims = ("frequency",) if self.orientation is None else ("orientation", "frequency")
+        coords = {"frequency": ("frequency", np.asarray(self.frequency_hz, float),
+                                {"units": "Hz"})}
+        if self.orientation is not None:
+            coords["orientation"] = ("orientation", np.asarray(self.orientation, float),
+                                     {"units": "rad", "long_name": "mesh position theta*"})
+        H = np.asarray(self.receptance)
+        return xr.Dataset(
+            {"receptance_real": (dims, H.real, {"units": "m/N"}),
+             "receptance_imag": (dims, H.imag, {"units": "m/N"}),
+             "accelerance_magnitude": (dims, np.abs(self.accelerance), {"units": "m/s^2/N"})},
+            coords=coords,
+            attrs={"case_name": self.case_name, "response": self.response.describe(),
+                   "load": self.load.describe(), "method": self.method,
+                   "damping_ratio": self.damping_ratio, "mesh_damping": int(self.mesh_damping),
+                   **{f"{w}_{k}": v for w, pt in (("response", self.response),
+                                                  ("load", self.load))
+                      for k, v in vars(pt).items()}})
+
+    @classmethod
+    def from_dataset(cls, ds) -> "FRFResult":
+        a = ds.attrs
+
+        def point(w):
+            return GearPoint(str(a[f"{w}_gear"]), float(a[f"{w}_radius"]), float(a[f"{w}_angle"]),
+                             float(a[f"{w}_z"]), str(a[f"{w}_direction"]))
+        H = ds["receptance_real"].values + 1j * ds["receptance_imag"].values
+        orient = ds["orientation"].values if "orientation" in ds.coords else None
+        return cls(ds["frequency"].values, H, point("response"), point("load"),
+                   str(a.get("method", "")), float(a.get("damping_ratio", 0.0)),
+                   bool(a.get("mesh_damping", 0)), orient, str(a.get("case_name", "")))
+
     def to_csv(self, path: str) -> None:
+        """Write the FRF as CSV: receptance parts, magnitudes and phase per frequency (one
+        accelerance column per orientation when ``orientation`` is given)."""
         with open(path, "w", newline="") as fh:
             w = csv.writer(fh)
+            if self.orientation is not None:
+                w.writerow(["frequency_hz"] + [f"accelerance_abs_theta_{np.degrees(t):g}deg"
+                                               for t in self.orientation])
+                A = np.abs(self.accelerance)
+                for k, f in enumerate(self.frequency_hz):
+                    w.writerow([f"{f:.6g}"] + [f"{a:.9e}" for a in A[:, k]])
+                return
             w.writerow(["frequency_hz", "receptance_re_m_per_N", "receptance_im_m_per_N",
                         "receptance_abs_m_per_N", "accelerance_abs_m_per_s2_per_N", "phase_deg"])
             for f, h, a in zip(self.frequency_hz, self.receptance, self.accelerance):
                 w.writerow([f"{f:.6g}", f"{h.real:.9e}", f"{h.imag:.9e}", f"{abs(h):.9e}",
                             f"{abs(a):.9e}", f"{math.degrees(np.angle(h)):.4f}"])
 
-    def plot(self, path: str, measured: tuple | None = None, quantity: str = "accelerance"):
-        """Log-scale magnitude against frequency (as the paper's Figs 13–20)."""
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+    def plot_magnitude(self, ax=None, quantity: str = "accelerance", measured: tuple | None = None):
+        """Log-scale magnitude against frequency (as the paper's Figs 13–20), one curve per
+        orientation if given.
+
+        Parameters
+        ----------
+        quantity : {"accelerance", "compliance", "mobility"}
+        measured : (frequency_hz, magnitude), optional
+            A measured curve to overlay (:func:`read_measured`).
+        """
         values = {"accelerance": (self.accelerance, "accelerance |A| [(m/s²)/N]"),
-                  "compliance": (self.receptance, "compliance |H| [m/N]")}[quantity]
-        fig, ax = plt.subplots(figsize=(7, 4))
-        ax.semilogy(self.frequency_hz, np.abs(values[0]), label=f"gearsim ({self.method})")
+                  "compliance": (self.receptance, "compliance |H| [m/N]"),
+                  "mobility": (self.mobility, "mobility |Y| [(m/s)/N]")}
+        if quantity not in values:
+            raise CaseError(f"quantity = {quantity!r}: one of {', '.join(values)}")
+        ax = new_axes(ax)
+        data, label = values[quantity]
+        if self.orientation is None:
+            ax.semilogy(self.frequency_hz, np.abs(data), label=f"gearsim ({self.method})")
+        else:
+            for th, row in zip(self.orientation, data):
+                ax.semilogy(self.frequency_hz, np.abs(row), lw=1,
+                            label=f"θ* = {np.degrees(th):g}°")
         if measured is not None:
-            ax.semilogy(measured[0], measured[1], "--", label="measured")
+            ax.semilogy(measured[0], measured[1], "k--", label="measured")
         ax.set_xlabel("frequency [Hz]")
-        ax.set_ylabel(values[1])
+        ax.set_ylabel(label)
         kind = "driving point" if self.response == self.load else "cross point"
-        ax.set_title(f"{kind}: {self.response.describe()} / {self.load.describe()}", fontsize=9)
+        where = " at mesh positions θ*" if self.orientation is not None else ""
+        ax.set_title(f"{kind}: {self.describe()}{where}", fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend()
-        fig.tight_layout()
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
+        ax.legend(fontsize=8)
+        return ax
+
+    plot = plot_magnitude
 
 
-def run_frf(model, response: GearPoint, load: GearPoint, frequency_hz, damping_ratio: float = 0.02,
-            method: str = "modal", include_mesh_damping: bool = False) -> FRFResult:
-    """Receptance between ``load`` and ``response`` points of an LTI model.
+def run_frf(model, response: GearPoint, load: GearPoint, frequency_hz,
+            damping_ratio: float | None = None, method: str = "modal",
+            include_mesh_damping: bool = False) -> FRFResult:
+    """Receptance between ``load`` and ``response`` points of an assembled LTI model; the
+    lower-level form of :func:`frf`.
 
     Parameters
     ----------
+    model : gearsim.assembly.lti.LTIModel
+    damping_ratio : float, optional
+        Modal damping ratio on every elastic mode (default the case's ``[damping]
+        modal_ratio``).
     method : "modal" or "direct"
-        Modal superposition with ratio ``damping_ratio`` on every elastic mode (eqs. 46–47), or a
-        direct solve with the equivalent modal damping matrix (plus the mesh damping ``C_m`` of
-        eq. 35 if ``include_mesh_damping``).
+        Modal superposition (eqs. 46–47), or a direct solve with the modal damping matrix
+        that has exactly those ratios (plus the mesh damping ``C_m`` of eq. 35 if
+        ``include_mesh_damping``).
     """
+    if damping_ratio is None:
+        damping_ratio = float(model.case.modal_damping_ratio or 0.0)
     f = np.asarray(frequency_hz, float)
     if np.any(f <= 0) or not np.all(np.isfinite(f)):
-        raise CaseError("FRF frequencies must be positive and finite")
+        raise CaseError("frequency: FRF frequencies must be positive and finite")
     b = point_vector(model, response)
     q = point_vector(model, load)
-    from gearsim.analyses.modal import lti_modes
     modes = lti_modes(model)
     free = model.free_dofs
     w = 2 * np.pi * f
     if method == "modal":
         if include_mesh_damping:
-            raise CaseError("mesh damping is not proportional to the modes: use method = direct")
+            raise CaseError("method = 'modal': the mesh damping is not proportional to the "
+                            "modes; use method = 'direct' (or 'auto')")
         H = modal_receptance(w, modes.omega, modes.shapes, damping_ratio, b, q)
     elif method == "direct":
         ix = np.ix_(free, free)
@@ -183,8 +343,89 @@ def run_frf(model, response: GearPoint, load: GearPoint, frequency_hz, damping_r
             C = C + model.C_m[ix]
         H = direct_receptance(w, model.stiffness()[ix], model.M[ix], C, b[free], q[free])
     else:
-        raise CaseError(f"method = {method} must be modal or direct")
-    return FRFResult(f, H, response, load, method, damping_ratio)
+        raise CaseError(f"method = {method!r} must be 'auto', 'modal' or 'direct'")
+    return FRFResult(f, H, response, load, method, float(damping_ratio),
+                     bool(include_mesh_damping), None, model.case.name)
+
+
+def frf(model, response, load, frequency, *, damping=None, method: str = "auto",
+        orientation=None, include_mesh_damping: bool = True, points: int = 2000) -> FRFResult:
+    """Frequency response between two points on the gears (paper §8, eqs. 46–47; Figs 13–20).
+
+    A unit harmonic force at ``load`` along its direction; the response at ``response``:
+    receptance ``H = b^T (K - w^2 M + i w C)^{-1} f`` [m/N], with ``accelerance`` ``-w^2 H``
+    and ``mobility`` ``i w H`` on the result.
+
+    Parameters
+    ----------
+    model : gearsim.Model
+    response, load : str, dict or GearPoint
+        ``"GEAR:R,THETA[,Z][:DIR]"`` (``"gear1:80mm,30deg"``; bare numbers are mm and
+        degrees; DIR ``z`` transverse (default), ``r`` radial, ``t`` tangential, ``x``, ``y``),
+        or ``{"gear": "gear1", "radius": "80 mm", "angle": "30 deg", "z": 0, "direction":
+        "z"}`` (SI floats allowed).
+    frequency : range
+        Frequencies [Hz]: ``"10:5000:2000 Hz"``, ``"10:5000 Hz"`` (``points`` values), an
+        array (Hz) or pint frequencies.
+    damping : float, optional
+        The modal damping ratio on every elastic mode; replaces the case's ``[damping]
+        modal_ratio`` (the one meaning of damping, ``model.with_damping``). Default: the
+        case's. The mesh damping of eq. 35 acts as the case gives it.
+    method : {"auto", "modal", "direct"}
+        ``"modal"``: superposition of the undamped modes with ratio ``damping`` each;
+        ``"direct"``: a solve of the full damped system (modal damping matrix with exactly
+        those ratios plus the mesh damping ``C_m``); ``"auto"``: modal when only modal damping
+        acts, direct when mesh damping does.
+    orientation : range, optional
+        Mesh positions theta* (gear 0's rotation, e.g. ``"0:60:3 deg"``): one FRF per angle
+        (§9), the bodies turned with their speed ratios.
+    include_mesh_damping : bool
+        Let the case's mesh damping (eq. 35) act (default). ``False`` gives the purely modal
+        damping model.
+    points : int
+        Number of frequencies when ``frequency`` is ``"F0:F1 unit"``.
+
+    Returns
+    -------
+    FRFResult
+
+    Raises
+    ------
+    CaseError
+        For bad points or ranges, or when no damping acts at all (``[damping] modal_ratio``
+        is 0 and the meshes have no damping): then give ``damping=``.
+    """
+    model = model.with_damping(damping)
+    case = model.case
+    zeta = float(case.modal_damping_ratio or 0.0)
+    freqs = as_si_range(frequency, "frequency", "frequency", n_default=int(points),
+                        positive=True)
+    resp = as_point(response, case, "response")
+    ld = as_point(load, case, "load")
+    lti = model.lti
+    mesh_damped = bool(include_mesh_damping) and bool(np.any(lti.C_m != 0.0))
+    if method not in ("auto", "modal", "direct"):
+        raise CaseError(f"method = {method!r} must be 'auto', 'modal' or 'direct'")
+    if zeta == 0.0 and not mesh_damped:
+        raise CaseError("frf: no damping acts (the case's [damping] modal_ratio is 0 and its "
+                        "meshes have no damping), so the response is unbounded at every "
+                        "natural frequency; give damping= (a modal damping ratio, e.g. "
+                        "damping=0.02)")
+    if method == "modal" and mesh_damped:
+        raise CaseError("method = 'modal': the case's mesh damping (eq. 35) is not "
+                        "proportional to the modes; use method = 'direct' or 'auto', or "
+                        "include_mesh_damping = False")
+    solver = method if method != "auto" else ("direct" if mesh_damped else "modal")
+    if orientation is None:
+        res = run_frf(lti, resp, ld, freqs, zeta, solver, mesh_damped)
+        return res
+    from gearsim.elements.layout import speed_ratios
+    angles = as_si_range(orientation, "angle", "orientation")
+    ratios = speed_ratios(case)
+    rows = [run_frf(lti.with_orientation(ratios * th), resp, ld, freqs, zeta, solver,
+                    mesh_damped).receptance for th in angles]
+    return FRFResult(freqs, np.array(rows), resp, ld, solver, zeta, mesh_damped, angles,
+                     case.name)
 
 
 def read_measured(path: str) -> tuple[np.ndarray, np.ndarray]:
@@ -194,18 +435,18 @@ def read_measured(path: str) -> tuple[np.ndarray, np.ndarray]:
         with open(path, newline="") as fh:
             rows = list(csv.reader(fh))
     except OSError as exc:
-        raise CaseError(f"--measured {path} cannot be read: {exc.strerror}") from None
+        raise CaseError(f"measured file {path} cannot be read: {exc.strerror}") from None
     if len(rows) < 3:
-        raise CaseError(f"--measured {path}: needs a header and at least two rows")
+        raise CaseError(f"measured file {path}: needs a header and at least two rows")
     header = [h.strip().lower() for h in rows[0]]
     if "frequency_hz" not in header:
-        raise CaseError(f"--measured {path}: no frequency_hz column (columns: {', '.join(header)})")
+        raise CaseError(f"measured file {path}: no frequency_hz column (columns: {', '.join(header)})")
     fi = header.index("frequency_hz")
     mi = next((header.index(n) for n in ("accelerance", "magnitude") if n in header),
               1 if fi == 0 else 0)
     try:
         data = np.array([[float(r[fi]), float(r[mi])] for r in rows[1:] if r])
     except (ValueError, IndexError):
-        raise CaseError(f"--measured {path}: every row needs numbers in columns "
+        raise CaseError(f"measured file {path}: every row needs numbers in columns "
                         f"{header[fi]} and {header[mi]}") from None
     return data[:, 0], data[:, 1]

@@ -7,7 +7,9 @@ import os
 
 import numpy as np
 
-from gearsim.case.loader import load_case
+import gearsim
+from gearsim.cli.commands._figure import save, use_agg
+from gearsim.cli.commands.modal import parse_range
 from gearsim.errors import CaseError
 
 
@@ -25,8 +27,12 @@ def add_parser(sub):
                    help="frequency range in Hz (default 10:5000)")
     p.add_argument("--points", type=int, default=2000, help="number of frequencies (default 2000)")
     p.add_argument("--damping", type=float, default=None,
-                   help="modal damping ratio (default: the case's, else 0.02)")
-    p.add_argument("--method", choices=("modal", "direct"), default="modal")
+                   help="modal damping ratio on every elastic mode; replaces the case's "
+                        "[damping] modal_ratio (default: the case's; needed when the case has "
+                        "no damping at all)")
+    p.add_argument("--method", choices=("auto", "modal", "direct"), default="auto",
+                   help="modal superposition, direct solve, or auto (default: modal unless "
+                        "the case's mesh damping acts)")
     p.add_argument("--rigid", action="store_true", help="treat every gear body as rigid")
     p.add_argument("--measured", metavar="CSV", help="overlay a measured FRF (frequency_hz, magnitude)")
     p.add_argument("--out", default="frf", metavar="DIR", help="output folder (default ./frf)")
@@ -36,97 +42,68 @@ def add_parser(sub):
     p.set_defaults(func=run)
 
 
-def _range(text):
+def run(args) -> int:
+    from gearsim.analyses.frf import read_measured
+    use_agg()
+    if args.points < 2:
+        raise CaseError(f"--points = {args.points} must be at least 2")
+    model = gearsim.load(args.case)
+    if args.rigid:
+        model = model.rigid()
+    measured = read_measured(args.measured) if args.measured else None
+    orientation = parse_range(args.orientation) if args.orientation else None
     try:
-        a, b = (float(x.lower().replace("hz", "")) for x in text.split(":"))
+        result = model.frf(args.response, args.load, _frequency(args.range), damping=args.damping,
+                           method=args.method, orientation=orientation, points=args.points)
+    except CaseError as exc:
+        raise CaseError([_flags(p) for p in exc.problems], exc.source) from None
+    os.makedirs(args.out, exist_ok=True)
+    stem = "frf" if orientation is None else "frf_orientation"
+    csv_path = os.path.join(args.out, f"{stem}.csv")
+    png_path = os.path.join(args.out, f"{stem}.png")
+    result.to_csv(csv_path)
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(7, 4))
+    result.plot_magnitude(ax, measured=measured)
+    fig.tight_layout()
+    save(fig, png_path)
+    info = {"csv": csv_path, "plot": png_path, "peaks_hz": result.peaks_hz(),
+            "damping_ratio": result.damping_ratio, "method": result.method,
+            "mesh_damping": result.mesh_damping}
+    if orientation is not None:
+        info["orientation_deg"] = np.degrees(orientation).tolist()
+    if args.json:
+        print(json.dumps(info, indent=1))
+    elif orientation is None:
+        peaks = info["peaks_hz"]
+        print(f"FRF {result.describe()}: {len(peaks)} peaks "
+              f"({', '.join(f'{p:.0f}' for p in peaks[:12])} Hz); wrote {csv_path}, {png_path}")
+    else:
+        print(f"FRF at {len(orientation)} mesh positions; wrote {csv_path}, {png_path}")
+    return 0
+
+
+def _frequency(text: str) -> str:
+    """``F0:F1`` (Hz; a unit may follow) as the API's range text."""
+    body = text.strip()
+    if body.lower().endswith("hz"):
+        body = body[:-2].strip()
+    parts = body.split(":")
+    if len(parts) != 2:
+        raise CaseError(f"--range = {text} must be F0:F1 in Hz, e.g. 10:5000")
+    try:
+        a, b = (float(x) for x in parts)
     except ValueError:
         raise CaseError(f"--range = {text} must be F0:F1 in Hz, e.g. 10:5000") from None
     if not 0 < a < b:
         raise CaseError(f"--range = {text} needs 0 < F0 < F1")
-    return a, b
+    return f"{body} Hz"
 
 
-def run(args) -> int:
-    from gearsim.analyses.frf import parse_point, read_measured, run_frf
-    from gearsim.assembly.lti import build_lti_model
-    case = load_case(args.case)
-    if args.rigid:
-        from gearsim.case.spec import with_rigid_bodies
-        case = with_rigid_bodies(case)
-    f0, f1 = _range(args.range)
-    if args.points < 2:
-        raise CaseError(f"--points = {args.points} must be at least 2")
-    zeta = args.damping if args.damping is not None else (case.modal_damping_ratio or 0.02)
-    if not 0 < zeta < 1:
-        raise CaseError(f"--damping = {zeta} must lie between 0 and 1")
-    load = parse_point(args.load, case, "--from")
-    response = parse_point(args.response, case, "--to")
-    measured = read_measured(args.measured) if args.measured else None
-    model = build_lti_model(case)
-    freqs = np.linspace(f0, f1, args.points)
-    os.makedirs(args.out, exist_ok=True)
-    if args.orientation:
-        return _run_orientations(args, model, response, load, freqs, zeta, measured)
-    result = run_frf(model, response, load, freqs, zeta, args.method)
-    csv_path = os.path.join(args.out, "frf.csv")
-    png_path = os.path.join(args.out, "frf.png")
-    result.to_csv(csv_path)
-    result.plot(png_path, measured)
-    peaks = _peaks(freqs, np.abs(result.accelerance))
-    info = {"csv": csv_path, "plot": png_path, "peaks_hz": peaks, "damping_ratio": zeta,
-            "method": args.method}
-    if args.json:
-        print(json.dumps(info, indent=1))
-    else:
-        print(f"FRF {response.describe()} / {load.describe()}: {len(peaks)} peaks "
-              f"({', '.join(f'{p:.0f}' for p in peaks[:12])} Hz); wrote {csv_path}, {png_path}")
-    return 0
-
-
-def _peaks(freqs, mag):
-    return [float(freqs[k]) for k in range(1, len(mag) - 1)
-            if mag[k] > mag[k - 1] and mag[k] >= mag[k + 1]]
-
-
-def _run_orientations(args, model, response, load, freqs, zeta, measured) -> int:
-    """FRFs at each theta* (bodies turned with their speed ratios), one CSV and one plot."""
-    import csv
-
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from gearsim.cli.commands.modal import parse_range
-    from gearsim.analyses.frf import run_frf
-    from gearsim.elements.layout import speed_ratios
-    angles = parse_range(args.orientation)
-    ratios = speed_ratios(model.case)
-    curves = [run_frf(model.with_orientation(ratios * th), response, load, freqs, zeta,
-                      args.method) for th in angles]
-    csv_path = os.path.join(args.out, "frf_orientation.csv")
-    png_path = os.path.join(args.out, "frf_orientation.png")
-    with open(csv_path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["frequency_hz"] + [f"accelerance_abs_theta_{np.degrees(t):g}deg" for t in angles])
-        for k, f in enumerate(freqs):
-            w.writerow([f"{f:.6g}"] + [f"{abs(c.accelerance[k]):.9e}" for c in curves])
-    fig, ax = plt.subplots(figsize=(7, 4))
-    for th, c in zip(angles, curves):
-        ax.semilogy(freqs, np.abs(c.accelerance), lw=1, label=f"θ* = {np.degrees(th):g}°")
-    if measured is not None:
-        ax.semilogy(measured[0], measured[1], "k--", label="measured")
-    ax.set_xlabel("frequency [Hz]")
-    ax.set_ylabel("accelerance |A| [(m/s²)/N]")
-    ax.set_title(f"{response.describe()} / {load.describe()} at mesh positions θ*", fontsize=9)
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(png_path, dpi=120)
-    plt.close(fig)
-    info = {"csv": csv_path, "plot": png_path, "orientation_deg": np.degrees(angles).tolist(),
-            "peaks_hz": [_peaks(freqs, np.abs(c.accelerance)) for c in curves]}
-    if args.json:
-        print(json.dumps(info, indent=1))
-    else:
-        print(f"FRF at {len(angles)} mesh positions; wrote {csv_path}, {png_path}")
-    return 0
+def _flags(problem: str) -> str:
+    """The API's argument names in a message as this command's options."""
+    for name, flag in (("damping=", "--damping "), ("response = ", "--to "),
+                       ("load = ", "--from "), ("method = ", "--method "),
+                       ("include_mesh_damping = False", "a case without mesh damping")):
+        problem = problem.replace(name, flag)
+    return problem
