@@ -15,6 +15,7 @@ import math
 import numpy as np
 import pytest
 
+import gearsim
 from gearsim.case.loader import load_case, loads_case
 from gearsim.cli import main
 from gearsim.errors import CaseError
@@ -194,8 +195,9 @@ def test_cli_ste_json_and_errors(capsys):
     path = case_path("spur_pair_involute.toml")
     assert main(["ste", path, "--torque", "150Nm", "--json", "--samples", "32"]) == 0
     d = json.loads(capsys.readouterr().out)
-    ref = loaded_static_te(load_case(path), torque=150.0, samples=32)
+    ref = gearsim.load(path).static_te("150 N*m", samples=32)
     assert d["ste_peak_to_peak_um"] == pytest.approx(ref.peak_to_peak * 1e6, rel=1e-12)
+    np.testing.assert_allclose(np.array(d["ste_um"]) * 1e-6, ref.ste, rtol=1e-12)
     assert d["contact_ratios"]["transverse"] == pytest.approx(1.6351514, rel=1e-6)
     assert len(d["ste_harmonics_um"]) == 5
     assert d["mesh_stiffness_mean_N_per_m"] == pytest.approx(ref.mesh_stiffness.mean(), rel=1e-12)
@@ -205,3 +207,26 @@ def test_cli_ste_json_and_errors(capsys):
     assert "needs tooth counts" in capsys.readouterr().err
     with pytest.raises(CaseError, match="torque"):
         loaded_static_te(spur_case(), torque=-1.0)
+    with pytest.raises(CaseError, match="torque = -1"):
+        gearsim.load(path).static_te(-1.0)
+
+
+def test_static_te_api_dataset_and_plots():
+    """model.static_te gives loaded_static_te's numbers on the model's LTI model; its dataset
+    is SI (static_te [m] over mesh_position [rad]) and reads back; the plots draw on given
+    axes."""
+    import matplotlib.pyplot as plt
+    from gearsim.analyses.static_te import StaticTEResult
+    model = gearsim.load(case_path("spur_pair_involute.toml"))
+    r = model.static_te(150.0, samples=16)
+    ref = loaded_static_te(model.lti, torque=150.0, samples=16)
+    np.testing.assert_array_equal(r.ste, ref.ste)
+    ds = r.to_dataset()
+    assert ds["static_te"].attrs["units"] == "m" and ds["mesh_position"].attrs["units"] == "rad"
+    back = StaticTEResult.from_dataset(ds)
+    np.testing.assert_array_equal(back.ste, r.ste)
+    assert back.contact_ratios == pytest.approx(r.contact_ratios)
+    assert r.summary()["static_te_peak_to_peak_m"] == r.peak_to_peak
+    fig, (a, b) = plt.subplots(2)
+    assert r.plot_te(a) is a and r.plot_stiffness(b) is b and len(a.lines) == 1
+    plt.close(fig)

@@ -28,14 +28,16 @@ import numpy as np
 import scipy.linalg
 
 from gearsim.case.spec import Case
+from gearsim.case.units import as_si
+from gearsim.results.base import Result, new_axes
 from gearsim.errors import CaseError
 from gearsim.elements.mesh.excitation import MeshExcitation
 from gearsim.elements.mesh.mesh_kernels import mesh_rows_kernel
 from gearsim.elements.mesh.time_varying import TimeVaryingMesh, slice_rows
 
 
-@dataclass
-class StaticTEResult:
+@dataclass(repr=False, eq=False)
+class StaticTEResult(Result):
     """Loaded STE of one mesh over one mesh cycle.
 
     Attributes
@@ -52,6 +54,7 @@ class StaticTEResult:
         arm of the normal).
     contact_ratios : dict.
     """
+    kind = "static_te"
 
     mesh: str
     theta: np.ndarray
@@ -65,6 +68,7 @@ class StaticTEResult:
     contact_ratios: dict
     cycles: int = 1
     iterations: list = field(default_factory=list)
+    case_name: str = ""
 
     @property
     def peak_to_peak(self) -> float:
@@ -95,6 +99,93 @@ class StaticTEResult:
                 "ste_um": (self.ste * 1e6).tolist(),
                 "rotation_te_um": (self.rotation_te * 1e6).tolist(),
                 "mesh_stiffness_N_per_m": k.tolist()}
+
+
+    def summary(self) -> dict:
+        k = self.mesh_stiffness
+        h = self.harmonics(3)
+        out = {"case": self.case_name, "mesh": self.mesh, "torque_N_m": self.torque,
+               "load_N": self.load,
+               "static_te_peak_to_peak_m": self.peak_to_peak,
+               "static_te_mean_m": float(self.ste.mean()),
+               "mesh_stiffness_mean_N_per_m": float(k.mean()),
+               "mesh_stiffness_fluctuation_N_per_m": float(k.max() - k.min())}
+        out.update({f"static_te_order{i + 1}_m": float(x) for i, x in enumerate(h)})
+        out.update({f"contact_ratio_{n}": float(v) for n, v in self.contact_ratios.items()})
+        return out
+
+    def to_dataset(self, n_harmonics: int = 10):
+        """Over ``mesh_position`` theta* [rad]: ``static_te`` [m] (along the line of action),
+        ``rotation_te`` [m], ``mesh_stiffness`` [N/m], ``loaded_contact_length`` and
+        ``contact_length`` [m]; ``static_te_harmonic`` [m] over mesh ``order``."""
+        import xarray as xr
+        x = "mesh_position"
+        attrs = {"case_name": self.case_name, "mesh": self.mesh, "torque": self.torque,
+                 "load": self.load, "cycles": int(self.cycles),
+                 **{f"contact_ratio_{n}": float(v) for n, v in self.contact_ratios.items()}}
+        return xr.Dataset(
+            {"static_te": (x, self.ste, {"units": "m", "long_name": "loaded static "
+                                         "transmission error along the line of action"}),
+             "rotation_te": (x, self.rotation_te, {"units": "m", "long_name": "driving gear "
+                                                   "rotation times its moment arm"}),
+             "mesh_stiffness": (x, self.mesh_stiffness, {"units": "N/m"}),
+             "loaded_contact_length": (x, self.loaded_contact_length, {"units": "m"}),
+             "contact_length": (x, self.contact_length, {"units": "m"}),
+             "iterations": (x, np.asarray(self.iterations or np.zeros(self.theta.size), int)),
+             "static_te_harmonic": ("order", self.harmonics(n_harmonics), {"units": "m"})},
+            coords={x: (x, self.theta, {"units": "rad", "long_name": "mesh position theta*"}),
+                    "order": np.arange(1, n_harmonics + 1)},
+            attrs=attrs)
+
+    @classmethod
+    def from_dataset(cls, ds) -> "StaticTEResult":
+        a = ds.attrs
+        ratios = {k[len("contact_ratio_"):]: float(v) for k, v in a.items()
+                  if k.startswith("contact_ratio_")}
+        return cls(str(a.get("mesh", "")), ds["mesh_position"].values, ds["static_te"].values,
+                   ds["rotation_te"].values, ds["mesh_stiffness"].values,
+                   ds["loaded_contact_length"].values, ds["contact_length"].values,
+                   float(a["torque"]), float(a["load"]), ratios, int(a.get("cycles", 1)),
+                   [int(x) for x in ds["iterations"].values], str(a.get("case_name", "")))
+
+    def _cycles(self) -> np.ndarray:
+        return self.theta / (self.theta[1] - self.theta[0]) / (self.theta.size / self.cycles)
+
+    def plot_te(self, ax=None):
+        """The loaded STE [µm] against the mesh position [mesh cycles]."""
+        ax = new_axes(ax)
+        ax.plot(self._cycles(), self.ste * 1e6, ".-")
+        ax.set_ylabel("loaded STE [µm]")
+        ax.set_xlabel("mesh position θ* [mesh cycles]")
+        ax.set_title(f"mesh {self.mesh}: T = {self.torque:.4g} N m, peak-to-peak "
+                     f"{self.peak_to_peak * 1e6:.3g} µm")
+        ax.grid(alpha=0.3)
+        return ax
+
+    def plot_stiffness(self, ax=None):
+        """The mesh stiffness of the loaded contact [N/µm] against the mesh position."""
+        ax = new_axes(ax)
+        ax.plot(self._cycles(), self.mesh_stiffness * 1e-6, ".-")
+        ax.set_ylabel("mesh stiffness [N/µm]")
+        ax.set_xlabel("mesh position θ* [mesh cycles]")
+        ax.grid(alpha=0.3)
+        return ax
+
+    def lines(self, n_harmonics: int = 5) -> list:
+        """The printed summary (µm, N/µm)."""
+        cr = self.contact_ratios
+        k = self.mesh_stiffness
+        harm = ", ".join(f"{h * 1e6:.3g}" for h in self.harmonics(n_harmonics))
+        return [f"{self.case_name}: mesh {self.mesh}, T = {self.torque:.4g} N m "
+                f"(W = {self.load:.4g} N)",
+                f"  contact ratios: transverse {cr['transverse']:.4f}, overlap "
+                f"{cr['overlap']:.4f}, total {cr['total']:.4f}",
+                f"  loaded STE: mean {self.ste.mean() * 1e6:.4g} um, peak-to-peak "
+                f"{self.peak_to_peak * 1e6:.4g} um",
+                f"  STE harmonics (mesh orders 1..{n_harmonics}) [um]: {harm}",
+                f"  mesh stiffness: mean {k.mean() * 1e-6:.4g} N/um, fluctuation "
+                f"{(k.max() - k.min()) * 1e-6:.4g} N/um "
+                f"({100 * (k.max() - k.min()) / k.mean():.3g} %)"]
 
 
 def contact_ratios(mesh: TimeVaryingMesh) -> dict:
@@ -199,7 +290,7 @@ def loaded_static_te(model, mesh=0, torque: float | None = None, samples: int = 
     names = [m.name for m in case.meshes]
     if isinstance(mesh, str):
         if mesh not in names:
-            raise CaseError(f"--mesh = {mesh}: not a mesh; meshes: {', '.join(names)}")
+            raise CaseError(f"mesh = {mesh!r}: not a mesh; meshes: {', '.join(names)}")
         mesh = names.index(mesh)
     if not 0 <= int(mesh) < len(names):
         raise CaseError(f"mesh = {mesh!r}: the case has {len(names)} mesh(es)")
@@ -207,10 +298,12 @@ def loaded_static_te(model, mesh=0, torque: float | None = None, samples: int = 
     if torque is None:
         torque = case.operating.torque
     if torque is None or not math.isfinite(torque) or torque <= 0:
-        raise CaseError(f"torque = {torque!r}: give a positive torque (--torque 100Nm or "
-                        f"[operating] torque)")
+        raise CaseError(f"torque = {torque!r}: give a positive torque (torque=\"100 N*m\" "
+                        f"or the case's [operating] torque)")
     if dofs not in ("all", "torsion"):
         raise CaseError(f"dofs = {dofs!r}: must be 'all' or 'torsion'")
+    if slices is not None and not (isinstance(slices, (int, np.integer)) and slices >= 1):
+        raise CaseError(f"slices = {slices!r}: must be a whole number >= 1")
     if samples < 4:
         raise CaseError(f"samples = {samples!r}: must be >= 4")
     tvm = TimeVaryingMesh(case, spec, model.centres, slices)
@@ -255,26 +348,38 @@ def loaded_static_te(model, mesh=0, torque: float | None = None, samples: int = 
         its[t] = it
     return StaticTEResult(spec.name, theta, ste, rte, kmesh, lload, sl.contact_length(),
                           float(torque), float(torque / arm), contact_ratios(tvm), int(cycles),
-                          its.astype(int).tolist())
+                          its.astype(int).tolist(), case.name)
 
 
-def plot_static_te(result: StaticTEResult, path: str) -> str:
-    """Write a figure of the loaded STE and the mesh stiffness against ``theta*``."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
-    cyc = result.theta / (result.theta[1] - result.theta[0]) / (result.theta.size / result.cycles)
-    a1.plot(cyc, result.ste * 1e6, ".-")
-    a1.set_ylabel("loaded STE [µm]")
-    a1.set_title(f"mesh {result.mesh}: T = {result.torque:.4g} N m, peak-to-peak "
-                 f"{result.peak_to_peak * 1e6:.3g} µm")
-    a2.plot(cyc, result.mesh_stiffness * 1e-6, ".-")
-    a2.set_ylabel("mesh stiffness [N/µm]")
-    a2.set_xlabel("mesh position θ* [mesh cycles]")
-    for a in (a1, a2):
-        a.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+def static_te(model, torque=None, *, mesh=0, samples: int = 64, slices: int | None = None,
+              dofs: str = "all", cycles: int = 1) -> StaticTEResult:
+    """Loaded static transmission error of one mesh over its mesh cycle (the STE of eq. 12
+    under load, slices free to lose contact) and the mesh stiffness of the loaded contact.
+
+    Parameters
+    ----------
+    model : gearsim.Model
+    torque : quantity, optional
+        Torque on the mesh's driving gear (``"150 N*m"``, SI float); default the case's
+        ``[operating] torque``.
+    mesh : int or str
+        Which mesh (index or name).
+    samples : int
+        Mesh positions per mesh cycle (uniform).
+    slices : int, optional
+        Slices per contact line (default the mesh's ``slices``).
+    dofs : {"all", "torsion"}
+        Every coordinate of the two gears except the driven gear's rotation, or only the
+        driving gear's rotation (rigid gears and bearings).
+    cycles : int
+        Mesh cycles computed (``samples`` each).
+
+    Returns
+    -------
+    StaticTEResult
+        ``ste``, ``mesh_stiffness``, ``peak_to_peak``, ``harmonics(n)``, ``plot_te(ax)``,
+        ``plot_stiffness(ax)``, ``to_dataset()``.
+    """
+    torque = as_si(torque, "torque", "torque", positive=True)
+    return loaded_static_te(model.lti, mesh, torque, samples=samples, slices=slices, dofs=dofs,
+                            cycles=cycles)

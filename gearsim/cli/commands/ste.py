@@ -5,9 +5,9 @@ from __future__ import annotations
 import json
 import os
 
-from gearsim.case.loader import load_case
+import gearsim
+from gearsim.cli.commands._figure import save, use_agg
 from gearsim.errors import CaseError
-from gearsim.case.units import to_si
 
 
 def add_parser(sub):
@@ -37,40 +37,37 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from gearsim.analyses.static_te import loaded_static_te, plot_static_te
-    case = load_case(args.case)
-    torque = None
-    if args.torque is not None:
-        try:
-            torque = to_si(args.torque, "torque")
-        except ValueError as exc:
-            raise CaseError(f"--torque = {args.torque} {exc}") from None
+    if args.plot:
+        use_agg()
     if args.slices is not None and args.slices < 1:
         raise CaseError(f"--slices = {args.slices} must be >= 1")
-    mesh = args.mesh if args.mesh is not None else 0
-    result = loaded_static_te(case, mesh, torque, samples=args.samples, slices=args.slices,
-                              dofs="torsion" if args.torsion else "all")
+    try:
+        result = gearsim.load(args.case).static_te(
+            args.torque, mesh=args.mesh if args.mesh is not None else 0, samples=args.samples,
+            slices=args.slices, dofs="torsion" if args.torsion else "all")
+    except CaseError as exc:   # the API's argument names as this command's options
+        raise CaseError([p.replace("torque = ", "--torque = ").replace("mesh = ", "--mesh = ")
+                         .replace("samples = ", "--samples = ")
+                         .replace('torque="100 N*m"', "--torque 100Nm")
+                         .replace(f"--torque = {args.torque!r}", f"--torque = {args.torque}")
+                         for p in exc.problems], exc.source) from None
     plot = None
     if args.plot:
+        import matplotlib.pyplot as plt
         os.makedirs(args.out, exist_ok=True)
-        plot = plot_static_te(result, os.path.join(args.out, "ste.png"))
+        fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+        result.plot_te(a1).set_xlabel("")
+        result.plot_stiffness(a2)
+        fig.tight_layout()
+        plot = save(fig, os.path.join(args.out, "ste.png"))
     if args.json:
         d = result.to_dict(args.harmonics)
         if plot:
             d["plot"] = plot
         print(json.dumps(d, indent=1))
         return 0
-    cr = result.contact_ratios
-    k = result.mesh_stiffness
-    print(f"{case.name}: mesh {result.mesh}, T = {result.torque:.4g} N m (W = {result.load:.4g} N)")
-    print(f"  contact ratios: transverse {cr['transverse']:.4f}, overlap {cr['overlap']:.4f}, "
-          f"total {cr['total']:.4f}")
-    print(f"  loaded STE: mean {result.ste.mean() * 1e6:.4g} um, peak-to-peak "
-          f"{result.peak_to_peak * 1e6:.4g} um")
-    harm = ", ".join(f"{h * 1e6:.3g}" for h in result.harmonics(args.harmonics))
-    print(f"  STE harmonics (mesh orders 1..{args.harmonics}) [um]: {harm}")
-    print(f"  mesh stiffness: mean {k.mean() * 1e-6:.4g} N/um, fluctuation "
-          f"{(k.max() - k.min()) * 1e-6:.4g} N/um ({100 * (k.max() - k.min()) / k.mean():.3g} %)")
+    for line in result.lines(args.harmonics):
+        print(line)
     if plot:
         print(f"  plot: {plot}")
     return 0
