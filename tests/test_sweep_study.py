@@ -54,12 +54,40 @@ def test_study_frequencies_equal_direct_build(tmp_path, capsys):
     ds = load_result(out)
     k = ds["meshes[0].stiffness_per_length"]
     assert k.attrs["units"] == "GN/m^2" and np.allclose(k.values, [0.5, 1.0, 1.5, 2.0])
-    assert ds.attrs["case_toml"] == MINIMAL_PAIR and ds["frequency_hz"].attrs["units"] == "Hz"
+    assert ds.attrs["case_toml"] == MINIMAL_PAIR and ds["natural_frequency"].attrs["units"] == "Hz"
     with threadpool_limits(1):
         for j, v in enumerate(k.values):
             text = KPL.sub(f'stiffness_per_length = "{float(v)!r} GN/m^2"', MINIMAL_PAIR)
             ref = run_modal(build_lti_model(loads_case(text)), n_modes=8).frequencies_hz
-            np.testing.assert_array_equal(ds["frequency_hz"].values[j], ref)
+            np.testing.assert_array_equal(ds["natural_frequency"].values[j], ref)
+
+
+def test_study_cli_equals_api(tmp_path, capsys):
+    """gearsim study writes exactly the numbers of model.study(vary) (kept in memory, no file
+    left behind); a range text and the same values as an SI array give the same frequencies;
+    the result plots on given axes."""
+    import gearsim
+    case = _write(tmp_path, MINIMAL_PAIR)
+    out = str(tmp_path / "k.nc")
+    assert main(["study", case, "--vary", "meshes[0].stiffness_per_length=0.5:2.0:3GN/m^2",
+                 "--modes", "6", "--executor", "serial", "--out", out]) == 0
+    capsys.readouterr()
+    ds = load_result(out)
+    model = gearsim.load(case)
+    with threadpool_limits(1):
+        api = model.study({"meshes[0].stiffness_per_length": "0.5:2.0:3 GN/m^2"}, n_modes=6)
+        si = model.study({"meshes[0].stiffness_per_length": [5e8, 1.25e9, 2e9]}, n_modes=6)
+    np.testing.assert_array_equal(api.natural_frequency.values, ds["natural_frequency"].values)
+    np.testing.assert_array_equal(api.dataset["mesh_energy"].values, ds["mesh_energy"].values)
+    assert si.dataset["meshes[0].stiffness_per_length"].attrs["units"] == "N/m^2"
+    np.testing.assert_allclose(si.natural_frequency.values, api.natural_frequency.values,
+                               rtol=1e-12)
+    assert api.path is None and api.summary()["n_points"] == 3
+    assert sorted(os.listdir(tmp_path)) == ["k.nc", "pair.toml"]
+    ax = api.plot()
+    assert len(ax.lines) == 6
+    with pytest.raises(CaseError, match="^vary mesh\\[0\\].k: mesh is not in the case"):
+        model.study({"mesh[0].k": "1:2:3"})
 
 
 def test_rigid_pair_mesh_mode_follows_closed_form(tmp_path):
@@ -83,7 +111,7 @@ def test_rigid_pair_mesh_mode_follows_closed_form(tmp_path):
     f_mesh = []
     for j in range(len(kpl)):
         share = ds["mesh_energy"].values[j]
-        f_mesh.append(ds["frequency_hz"].values[j][np.nanargmax(share)])
+        f_mesh.append(ds["natural_frequency"].values[j][np.nanargmax(share)])
         assert np.nanmax(share) > 0.999
     closed = np.sqrt(kpl * length * inv_me) / (2 * math.pi)
     np.testing.assert_allclose(f_mesh, closed, rtol=1e-5)
@@ -103,7 +131,7 @@ def test_study_2d_and_plots(tmp_path, capsys):
                  "--vary", "shafts[0].lateral_stiffness=5e6:2e7:3", "--modes", "4",
                  "--executor", "serial", "--out", two]) == 0
     ds = load_result(two)
-    assert ds["frequency_hz"].dims == ("meshes[0].stiffness_per_length",
+    assert ds["natural_frequency"].dims == ("meshes[0].stiffness_per_length",
                                        "shafts[0].lateral_stiffness", "mode")
     assert ds["shafts[0].lateral_stiffness"].attrs["units"] == "N/m"  # the case file's unit
     one = str(tmp_path / "one.nc")
@@ -121,7 +149,7 @@ def test_study_2d_and_plots(tmp_path, capsys):
     assert main(["plot", one, "--var", "nope"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["gearsim plot: --var nope is not a variable of the result; variables: "
-                   "frequency_hz, mesh_energy, n_dof"]
+                   "natural_frequency, mesh_energy, n_dof"]
 
 
 @pytest.mark.parametrize("vary, message", [

@@ -4,10 +4,12 @@ two case fields, run by the sweep engine (checkpointed, resumable, serial / loca
 from __future__ import annotations
 
 import os
+import re
 import sys
 
 import numpy as np
 
+import gearsim
 from gearsim.errors import CaseError
 
 MAX_VARY = 2
@@ -51,9 +53,7 @@ def add_parser(sub):
 
 def run(args) -> int:
     """Run the subcommand; returns the exit status (CaseError for bad input)."""
-    from gearsim.case.loader import load_case
-    from gearsim.jobs import SweepInterrupted, run_sweep
-    from gearsim.analyses.study import ModalStudyPoint, study_grid
+    from gearsim.jobs import SweepInterrupted
 
     if not 1 <= len(args.vary) <= MAX_VARY:
         raise CaseError(f"--vary is given {len(args.vary)} times; give it once or twice "
@@ -62,63 +62,53 @@ def run(args) -> int:
         raise CaseError(f"--modes {args.modes} must be at least 1")
     if args.retry_failed and not args.resume:
         raise CaseError("--retry-failed applies with --resume only")
-    case = load_case(args.case)
-    with open(args.case, "rb") as fh:
-        text = fh.read().decode("utf-8")
-    grid, fields = study_grid(case.raw, args.vary)
-    point_fn = ModalStudyPoint(text, os.path.abspath(args.case), fields, args.modes, args.rigid)
-    _check_corners(point_fn, grid)
+    vary = {}
+    for spec in args.vary:
+        if "=" not in spec:
+            raise CaseError(f"--vary {spec}: no '='; write PATH=START:STOP:N[unit] (e.g. "
+                            f"meshes[0].stiffness_per_length=0.5:2.0:16GN/m^2)")
+        path, values = (x.strip() for x in spec.split("=", 1))
+        if path in vary:
+            raise CaseError(f"--vary {spec}: {path} is varied twice")
+        vary[path] = values
     out = args.out or f"{os.path.splitext(os.path.basename(args.case))[0]}.study.nc"
     try:
-        result = run_sweep(point_fn, grid, out, executor=args.executor, workers=args.workers,
-                           scheduler=args.scheduler, resume=args.resume,
-                           overwrite=args.overwrite, retry_failed=args.retry_failed,
-                           case_text=text, keep_parts=args.keep_parts, desc="study",
-                           attrs={"case_name": case.name,
-                                  "case_source": os.path.abspath(args.case),
-                                  "study": "LTI natural frequencies (gearsim study)"})
+        result = gearsim.load(args.case).study(
+            vary, n_modes=args.modes, rigid=args.rigid, out=out, resume=args.resume,
+            overwrite=args.overwrite, retry_failed=args.retry_failed, executor=args.executor,
+            workers=args.workers, scheduler=args.scheduler, keep_parts=args.keep_parts)
     except SweepInterrupted as exc:
         print(f"gearsim study: {exc}", file=sys.stderr)
         return 130
-    _report(result, grid)
+    except CaseError as exc:   # the API's argument names as this command's options
+        raise CaseError([_flags(p) for p in exc.problems], exc.source) from None
+    _report(result)
     return 0
 
 
-def _check_corners(point_fn, grid) -> None:
-    """Validate the case at the grid's corners here, so bad values fail before the sweep."""
-    import itertools
-    for idx in itertools.product(*[(0, len(a.values) - 1) for a in grid.axes]):
-        point = {a.name: a.values[i] for a, i in zip(grid.axes, idx)}
-        try:
-            point_fn.case_for(point)
-        except CaseError as exc:
-            where = ", ".join(f"{k} = {v:g}{(' ' + a.unit) if a.unit else ''}"
-                              for (k, v), a in zip(point.items(), grid.axes))
-            raise CaseError([f"at {where}: {p}" for p in exc.problems]) from None
+def _flags(problem: str) -> str:
+    return re.sub(r"^(at [^:]*: )?vary ", r"\1--vary ", problem)
 
 
-def _report(result, grid) -> None:
+def _report(result) -> None:
     ds = result.dataset
-    n = len(grid)
-    failed = int((ds["status"].values != "ok").sum())
+    n = int(ds["status"].size)
+    failed = result.n_failed
+    axes = ", ".join(f"{k} = {ds[k].values[0]:g}:{ds[k].values[-1]:g}:{ds.sizes[k]}"
+                     f"{(' ' + ds[k].attrs['units']) if ds[k].attrs.get('units') else ''}"
+                     for k in result.fields)
     print(f"{result.path}: {n} points ({failed} failed; {len(result.computed)} computed now, "
-          f"{result.reused} from before) over {grid.describe()}")
+          f"{result.reused} from before) over {axes}")
     if failed:
         status = ds["status"].values.reshape(-1)
         reason = ds["reason"].values.reshape(-1)
+        shape = [ds.sizes[k] for k in result.fields]
         for i in np.flatnonzero(status != "ok")[:5]:
-            point = grid.point(int(i))
-            where = ", ".join(f"{k} = {v:g}" for k, v in point.items())
+            idx = np.unravel_index(int(i), shape)
+            where = ", ".join(f"{k} = {ds[k].values[j]:g}" for k, j in zip(result.fields, idx))
             print(f"  failed at {where}: {reason[i]}")
         if failed > 5:
             print(f"  ... and {failed - 5} more (see the 'reason' variable)")
-    if len(grid.axes) == 1 and "frequency_hz" in ds:
-        a = grid.axes[0]
-        f = ds["frequency_hz"].values
-        k = min(f.shape[1], 8)
-        head = f"{a.name + (' [' + a.unit + ']' if a.unit else ''):>30} " + " ".join(
-            f"{'f' + str(j + 1):>9}" for j in range(k))
-        print(head)
-        for v, row in zip(a.values, f):
-            print(f"{v:>30.6g} " + " ".join(f"{x:9.2f}" for x in row[:k]))
-    print(f"plot it: gearsim plot {result.path} --var frequency_hz")
+    if len(result.fields) == 1:
+        print(result.table())
+    print(f"plot it: gearsim plot {result.path} --var natural_frequency")
