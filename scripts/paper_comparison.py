@@ -17,9 +17,8 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
-from gearsim.case.loader import load_case  # noqa: E402
-from gearsim.analyses.modal import read_reference, run_modal  # noqa: E402
-from gearsim.assembly.lti import build_lti_model  # noqa: E402
+import gearsim  # noqa: E402
+from gearsim.analyses.modal import read_reference  # noqa: E402
 
 #: assembly -> (case file, FEM column, number of modes compared, the issue's target)
 ASSEMBLIES = {
@@ -39,8 +38,9 @@ def compare(name: str):
     path = os.path.join(ROOT, "cases", "paper", fname)
     if not os.path.exists(path):
         return None
-    case = load_case(path)
-    result = run_modal(build_lti_model(case), n_modes=n)
+    model = gearsim.load(path)
+    case = model.case
+    result = model.modal(n)
     ref = case.reference
     mbd = read_reference(ref)["values"]
     import csv

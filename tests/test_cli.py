@@ -90,3 +90,55 @@ def test_modal_plot_and_frf_orientation(tmp_path, capsys):
                  "--damping", "0.02", "--out", str(tmp_path)]) == 0
     rows = (tmp_path / "frf_orientation.csv").read_text().splitlines()
     assert len(rows) == 51 and rows[0].count("theta") == 3
+
+
+def test_check_cli_equals_api(capsys):
+    """gearsim check --json prints model.check().to_dict(); the result is SI in its dataset."""
+    import gearsim
+    path = case_path("paper", "assembly_V.toml")
+    assert main(["check", path, "--json"]) == 0
+    result = gearsim.load(path).check()
+    assert json.loads(capsys.readouterr().out) == json.loads(json.dumps(result.to_dict()))
+    ds = result.to_dataset()
+    assert ds["outer_radius"].attrs["units"] == "m" and result.summary()["n_dof"] == 138
+
+
+def test_modal_cli_equals_api(capsys):
+    """gearsim modal --json gives model.modal()'s frequencies and labels exactly (and with
+    --rigid, model.modal(rigid=True)'s); --convergence gives model.convergence_study's."""
+    import numpy as np
+
+    import gearsim
+    path = case_path("paper", "assembly_I.toml")
+    model = gearsim.load(path)
+    for flags, kw in (([], {}), (["--rigid"], {"rigid": True})):
+        assert main(["modal", path, "--modes", "12", "--json"] + flags) == 0
+        out = json.loads(capsys.readouterr().out)
+        api = model.modal(12, **kw)
+        np.testing.assert_array_equal(out["frequencies_hz"], api.frequencies_hz)
+        assert out["labels"] == api.labels
+    assert main(["modal", path, "--convergence", "--modes", "6", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    np.testing.assert_array_equal(out["frequencies_hz"],
+                                  model.convergence_study(n_modes=6).frequencies_hz)
+
+
+def test_modal_result_dataset_and_plots():
+    """ModalResult.to_dataset: natural_frequency [Hz] over mode, with labels and shapes; it
+    reads back (from_dataset) and draws mode shapes on given axes without a file."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    import gearsim
+    from gearsim.analyses.modal import ModalResult
+    res = gearsim.load(case_path("paper", "assembly_I.toml")).modal(8)
+    ds = res.to_dataset()
+    assert ds["natural_frequency"].attrs["units"] == "Hz" and ds["mode"].values[0] == 1
+    back = ModalResult.from_dataset(ds)
+    np.testing.assert_array_equal(back.frequencies_hz, res.frequencies_hz)
+    assert back.labels == res.labels and back.reference["values"] == res.reference["values"]
+    fig, ax = plt.subplots()
+    assert back.plot_mode_shape(2, ax) is ax and res.plot_frequencies(ax) is ax
+    fig2 = res.plot_mode_shapes([2, 3])
+    assert len([a for a in fig2.axes if a.collections]) == 2
+    plt.close("all")
