@@ -68,7 +68,7 @@ class CheckResult(Result):
         return int(self.info["dof"])
 
     def to_dict(self) -> dict:
-        """The summary dict of ``gearsim check --json`` (mm, degrees)."""
+        """The summary dict (mm, degrees) that the check command prints as JSON."""
         return self.info
 
     def summary(self) -> dict:
