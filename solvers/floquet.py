@@ -35,6 +35,7 @@ from scipy.optimize import brentq
 
 from . import floquet_kernels as fk
 from .errors import SolverError
+from .fourier import real_coefficients
 from .hb.basis import HarmonicBasis
 from .hb.residual import hill_blocks
 from .hb.threads import single_blas_thread
@@ -131,15 +132,7 @@ def _coefficients(system, interpolation: str):
     Minv = np.linalg.inv(system.M)
     S = np.ascontiguousarray(np.einsum("ij,tjk->tik", Minv, system.K_samples))
     Q = np.ascontiguousarray(Minv @ system.C)
-    n_tau = S.shape[0]
-    hmax = (n_tau - 1) // 2
-    coef = np.fft.fft(S, axis=0) / n_tau
-    Pc = np.zeros((hmax + 1,) + S.shape[1:])
-    Ps = np.zeros_like(Pc)
-    Pc[0] = coef[0].real
-    for h in range(1, hmax + 1):
-        Pc[h] = 2 * coef[h].real
-        Ps[h] = -2 * coef[h].imag
+    Pc, Ps = real_coefficients(S)
     return _MODES[interpolation], Pc, Ps, S, Q
 
 

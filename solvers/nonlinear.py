@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .fourier import linear_interpolate
+
 
 class DeadZoneSprings:
     """Unilateral springs with clearance (contact loss and back-side contact).
@@ -71,13 +73,7 @@ class DeadZoneSprings:
         return self.B.shape[0]
 
     def _at(self, samples, tau):
-        n_tau = samples.shape[0]
-        if n_tau == 1:
-            return samples[0]
-        s = (tau % (2 * np.pi)) / (2 * np.pi) * n_tau
-        i0 = int(np.floor(s)) % n_tau
-        w = s - np.floor(s)
-        return (1 - w) * samples[i0] + w * samples[(i0 + 1) % n_tau]
+        return linear_interpolate(samples, float(tau))
 
     def stiffness(self, tau: float) -> np.ndarray:
         """Spring stiffnesses k_j(tau)."""

@@ -6,7 +6,8 @@
     \\qquad \\tau = \\omega t \\pmod{2\\pi}
 
 ``K(tau)`` and ``F(tau)`` are given as samples on a uniform grid of one period of the base
-phase ``tau``; their Fourier coefficients follow by FFT. ``omega`` is the base angular
+phase ``tau``; their Fourier coefficients and values between samples are those of
+:mod:`solvers.fourier` (trigonometric interpolation). ``omega`` is the base angular
 frequency (rad/s). The optional nonlinear force is a plain object with ``force(x, v, tau)``
 and ``jacobian(x, v, tau) -> (dF/dx, dF/dv)``. ``outputs`` maps names to matrices that turn the
 state ``x`` into quantities of interest (``y = B @ x``).
@@ -35,6 +36,8 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping, Optional, Protocol
 
 import numpy as np
+
+from .fourier import fourier_coefficients, trig_interpolate  # noqa: F401  (re-exported)
 
 
 class NonlinearForce(Protocol):
@@ -130,38 +133,13 @@ class PeriodicSystem:
     # ------------------------------------------------------------------ evaluation
     def K(self, tau: float) -> np.ndarray:
         """Stiffness at phase ``tau`` by trigonometric interpolation of the samples."""
-        return _trig_interp(self.K_samples, tau)
+        return trig_interpolate(self.K_samples, tau)
 
     def F(self, tau: float) -> np.ndarray:
         """Forcing at phase ``tau`` by trigonometric interpolation of the samples."""
-        return _trig_interp(self.F_samples, tau)
+        return trig_interpolate(self.F_samples, tau)
 
     def averaged(self) -> "PeriodicSystem":
         """The LTI system: constant ``<K>``, the forcing kept as it is."""
         return PeriodicSystem(self.M, self.C, self.K_mean()[None], self.F_samples, self.omega,
                               self.nonlinear, dict(self.outputs), self.dof_names)
-
-
-def fourier_coefficients(samples: np.ndarray, harmonics: int) -> np.ndarray:
-    """Complex coefficients ``X_h``, h = -H..H, of uniformly sampled periodic data (axis 0), with
-    ``X(tau) = sum_h X_h e^{i h tau}``; harmonics above Nyquist are zero. Returns an array
-    (2H+1, ...) with ``X_h`` at index ``H + h``."""
-    n_tau = samples.shape[0]
-    coef = np.fft.fft(samples, axis=0) / n_tau
-    out = np.zeros((2 * harmonics + 1,) + samples.shape[1:], dtype=complex)
-    hmax = (n_tau - 1) // 2
-    for h in range(-harmonics, harmonics + 1):
-        if abs(h) <= hmax:
-            out[harmonics + h] = coef[h % n_tau]
-    return out
-
-
-def _trig_interp(samples: np.ndarray, tau: float) -> np.ndarray:
-    n_tau = samples.shape[0]
-    if n_tau == 1:
-        return samples[0].copy()
-    hmax = (n_tau - 1) // 2
-    coef = fourier_coefficients(samples, hmax)
-    h = np.arange(-hmax, hmax + 1)
-    phase = np.exp(1j * h * tau)
-    return np.tensordot(phase, coef, axes=(0, 0)).real

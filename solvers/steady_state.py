@@ -22,6 +22,7 @@ from typing import Mapping, Optional
 import numpy as np
 
 from solvers.errors import SolverError
+from solvers.fourier import fourier_coefficients
 from solvers.ode import Phase, compile_system, integrate
 from solvers.ode.model import CompiledSystem
 from solvers.ode.trajectory import Events
@@ -100,8 +101,7 @@ class SteadyState:
         if not 0 <= H < ns / 2:
             raise ValueError(f"n_harmonics = {H}: must be in [0, {int(np.ceil(ns / 2)) - 1}] "
                              f"for {ns} samples per period")
-        c = np.fft.fft(y, axis=0) / ns
-        return np.array([c[h % ns] for h in range(-H, H + 1)])
+        return fourier_coefficients(y, H)
 
     def amplitude(self, which) -> np.ndarray:
         """Half the peak-to-peak value of each output over the period."""

@@ -55,13 +55,16 @@ The modal projection used here, :func:`modal_projection`, is also the modal redu
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from solvers.errors import SolverError
+from solvers.fourier import harmonic as _harmonic
 from solvers.periodic import PeriodicSystem
+from solvers.reduction import RIGID_TOL, mean_modes, project, rigid_leak, select_modes
 
 KINDS = ("primary", "sum", "difference")
 #: Couplings below this share of the largest are treated as zero (FFT round-off).
@@ -128,10 +131,7 @@ class ModalProjection:
     def harmonic(self, h: int) -> np.ndarray:
         """Complex modal coefficient ``G^(h) = Phi^T K_h Phi`` (m, m), ``K = sum_h K_h e^{i h tau}``
         (the :meth:`PeriodicSystem.K_fourier` convention; zero above the Nyquist limit)."""
-        n_tau = self.K_samples.shape[0]
-        if abs(h) > (n_tau - 1) // 2:
-            return np.zeros(self.K_samples.shape[1:], dtype=complex)
-        return np.fft.fft(self.K_samples, axis=0)[h % n_tau] / n_tau
+        return _harmonic(self.K_samples, h)
 
     def samples(self, variation: float = 1.0) -> np.ndarray:
         """Modal stiffness samples with the fluctuating part scaled:
@@ -159,10 +159,12 @@ class ModalProjection:
 
 def modal_projection(system: PeriodicSystem, n_modes: int | None = None, *,
                      free_dofs=None, f_max: float | None = None,
-                     rigid_tol: float = 1e-10) -> ModalProjection:
+                     rigid_tol: float = RIGID_TOL) -> ModalProjection:
     """Project a periodic system on the first elastic modes of its mean ``(<K>, M)``.
 
-    Rigid-body modes (``omega^2 < rigid_tol omega_max^2``) are left out. They are exactly
+    The modes, the rigid-body test (``omega^2 <= rigid_tol omega_max^2``,
+    :data:`solvers.reduction.RIGID_TOL`) and the Galerkin projection are
+    :mod:`solvers.reduction`'s, as for every modal reduction. Rigid-body modes are left out. They are exactly
     decoupled: every stiffness sample ``K(tau_k)`` is positive semi-definite (structure plus a
     Gram matrix of the mesh springs, eqs. 17, 23), so ``phi_0^T <K> phi_0 = 0`` forces
     ``K(tau_k) phi_0 = 0`` at every sample; this stays true for any scaling of the fluctuating
@@ -187,47 +189,27 @@ def modal_projection(system: PeriodicSystem, n_modes: int | None = None, *,
         If ``M`` restricted to the free coordinates is not positive definite, or no elastic
         mode is left.
     """
-    import scipy.linalg as sla
-    n = system.n
-    free = np.arange(n) if free_dofs is None else np.asarray(free_dofs, dtype=np.int64)
-    K0 = system.K_mean()[np.ix_(free, free)]
-    M = system.M[np.ix_(free, free)]
+    lin = system if system.nonlinear is None else dataclasses.replace(system, nonlinear=None)
     try:
-        lam, V = sla.eigh(0.5 * (K0 + K0.T), 0.5 * (M + M.T))
-    except np.linalg.LinAlgError as exc:
-        raise SolverError(f"modal projection: eigh of (<K>, M) failed ({exc}); is M positive "
-                          f"definite on the free coordinates?") from None
-    top = max(float(np.abs(lam).max()), 1e-300)
-    rigid = np.abs(lam) < rigid_tol * top
-    elastic = np.flatnonzero(~rigid)
-    keep = elastic
-    if f_max is not None:
-        below = elastic[np.sqrt(np.maximum(lam[elastic], 0.0)) / (2 * math.pi) <= f_max]
-        keep = below if below.size else elastic[:1]
-    if n_modes is not None:
-        if n_modes < 1:
-            raise ValueError(f"n_modes = {n_modes}: must be at least 1")
-        keep = keep[:n_modes]
-    if keep.size == 0:
+        modes = mean_modes(lin, free_dofs, rigid_tol)
+    except SolverError as exc:
+        raise SolverError(f"modal projection: {exc}") from None
+    if modes.n_elastic == 0:
         raise SolverError("modal projection: the mean system has no elastic mode")
-    if np.any(lam[keep] < 0):
-        raise SolverError(f"modal projection: the mean stiffness has a negative eigenvalue "
-                          f"{lam[keep].min():.4g}")
-    Phi = np.zeros((n, keep.size))
-    Phi[free] = V[:, keep]
-    Kr = np.einsum("ia,tij,jb->tab", Phi, system.K_samples, Phi, optimize=True)
-    Kr = 0.5 * (Kr + np.transpose(Kr, (0, 2, 1)))
-    Cr = Phi.T @ system.C @ Phi
-    leak = 0.0
-    if rigid.any():
-        P0 = np.zeros((n, int(rigid.sum())))
-        P0[free] = V[:, rigid]
-        KP = np.einsum("tij,jb->tib", system.K_samples, P0)
-        leak = float(np.abs(KP).max() / (top * max(np.abs(system.M @ P0).max(), 1e-300)))
-    n_rigid = int(rigid.sum())
-    numbers = np.array([n_rigid + 1 + int(np.searchsorted(elastic, k)) for k in keep])
-    return ModalProjection(np.sqrt(lam[keep]), Phi, Cr, Kr, float(system.omega), numbers,
-                           n_rigid, leak)
+    if n_modes is not None and n_modes < 1:
+        raise ValueError(f"n_modes = {n_modes}: must be at least 1")
+    try:
+        keep = select_modes(modes.omega, None, f_max)
+    except ValueError:
+        keep = np.arange(1)                    # at least one mode (the lowest)
+    if n_modes is not None:
+        keep = keep[:n_modes]
+    red = project(lin, modes.shapes[:, keep], mass_normalised=True)
+    leak = rigid_leak(lin, modes)[0]
+    n_rigid = modes.n_rigid
+    numbers = n_rigid + 1 + keep
+    return ModalProjection(modes.omega[keep], modes.shapes[:, keep], red.C, red.K_samples,
+                           float(system.omega), numbers, n_rigid, leak)
 
 
 # ----------------------------------------------------------------------------- formulas

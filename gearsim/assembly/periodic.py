@@ -27,6 +27,17 @@ contact point, :mod:`gearsim.assembly.rotation`), ``"load"`` (the torque on the 
 balancing torque on the output gear). With ``nonlinear=True`` each mesh is a
 :class:`solvers.nonlinear.DeadZoneSprings` (cells of the field of action, contact loss and
 backlash) and leaves ``K_samples``.
+
+Damping: ``C`` is the mesh damping of eq. 35 (``C_m = c_d K_m``; for ``nonlinear=True`` it is
+carried by the contact springs, ``c_d k``, instead) plus the modal damping of ``[damping]
+modal_ratio`` ζ, defined on the modes of the **mean periodic stiffness** (``<K(tau)>``, with
+the contact springs engaged for ``nonlinear=True``) on the free coordinates:
+``C_zeta = M Phi diag(2 zeta omega_k) Phi^T M`` over the elastic modes
+(:func:`solvers.reduction.modal_damping_matrix`), so that on those modes -- the modal
+coordinates of :mod:`gearsim.assembly.reduction`, of the HB sweep and of the stability
+analyses -- it is exactly ``2 zeta omega_k`` on the diagonal, and rigid-body modes get none.
+For line meshes the mean periodic stiffness is the LTI stiffness of eq. 45; for involute
+meshes it differs slightly from the averaged LTI line (``docs/case_format.md``, ``[damping]``).
 """
 
 from __future__ import annotations
@@ -47,6 +58,7 @@ from gearsim.analyses.static_te import pitch_point_row
 from gearsim.elements.mesh.time_varying import SliceSet, TimeVaryingMesh, rotated_shapes, slice_rows
 from solvers.nonlinear import DeadZoneSprings
 from solvers.periodic import PeriodicSystem
+from solvers.reduction import mean_modes, modal_damping_matrix
 
 INCLUDE = ("stiffness_variation", "transmission_error", "rotation", "load")
 LTV = ("stiffness_variation", "transmission_error", "load")
@@ -300,7 +312,8 @@ def build_periodic_system(model_or_case, speed: float | None = None, torque: flo
                           *, samples: int = 32, subsamples: int = 1, include=LTV,
                           nonlinear: bool = False, slices: int | None = None,
                           input_gear=None, output_gear=None, cells_per_pitch: int = 4,
-                          max_samples: int = 8192, rule: str = "midpoint") -> PeriodicSystem:
+                          max_samples: int = 8192, rule: str = "midpoint",
+                          modal_ratio: float | None = None) -> PeriodicSystem:
     """The gear model as a :class:`~solvers.periodic.PeriodicSystem` over one base period.
 
     Parameters
@@ -330,6 +343,8 @@ def build_periodic_system(model_or_case, speed: float | None = None, torque: flo
         Refuse base periods needing more samples.
     rule : {"midpoint", "gauss"}
         Slices along each contact line of involute meshes (:class:`TimeVaryingMesh`).
+    modal_ratio : float, optional
+        Modal damping ratio ζ; default ``[damping] modal_ratio`` (module docstring, Damping).
 
     Returns
     -------
@@ -393,11 +408,6 @@ def build_periodic_system(model_or_case, speed: float | None = None, torque: flo
     K = np.broadcast_to(model.K_ff + model.K_sb, (n_tau, n, n)).copy()
     F = np.zeros((n_tau, n))
     C = np.zeros((n, n)) if nonlinear else model.C_m.copy()   # springs carry the mesh damping
-    if case.modal_damping_ratio:
-        from solvers.eigen import undamped_modes
-        from solvers.frf import modal_damping_matrix
-        modes = undamped_modes(model.stiffness(), model.M)
-        C = C + modal_damping_matrix(model.M, modes.omega, modes.shapes, case.modal_damping_ratio)
     outputs, springs = {}, []
     for mi, (tvm, ex) in enumerate(zip(meshes, excs)):
         i, j = tvm.gears
@@ -452,6 +462,9 @@ def build_periodic_system(model_or_case, speed: float | None = None, torque: flo
     nl = _combine_springs(springs, n) if nonlinear else None
     system = PeriodicSystem(model.M.copy(), C, K, F, omega, nonlinear=nl, outputs=outputs,
                             dof_names=list(model.dof_names))
+    zeta = case.modal_damping_ratio if modal_ratio is None else float(modal_ratio)
+    if zeta:
+        system.C = C + modal_damping_matrix(system.M, mean_modes(system, model.free_dofs), zeta)
     system.info = {"base_period_revolutions": T, "mesh_harmonics": harm,
                    "mesh_frequencies_hz": {k: v * omega / (2 * math.pi) for k, v in harm.items()},
                    "psi": psi, "theta": {t.name: th_all[:, m] for m, t in enumerate(meshes)},

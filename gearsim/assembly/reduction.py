@@ -19,10 +19,14 @@ by default (``balance=True``) the output torque is set to the value that balance
 torque through the mesh geometry (``u0^T F = 0``; the change is reported). Any remaining
 imbalance acts as the d'Alembert load of the rigid acceleration (inertia relief: ``Phi^T F``).
 
-Options: ``damping`` adds a modal damping ratio on every elastic mode (``2 zeta omega_k`` on
-the diagonal, on top of the case's mesh damping ``c_d K_m`` of eq. 35 and ``[damping]
-modal_ratio``); ``max_frequency`` keeps only the modes below it (Ritz truncation; the
-quasi-static error of the dropped flexibility is reported as ``truncation_error``).
+Damping: the reduced damping is the projection of the periodic system's ``C`` -- the mesh
+damping ``c_d K_m`` of eq. 35 plus the modal damping of ``[damping] modal_ratio`` ζ, which
+:func:`build_periodic_system` defines on the modes of the mean periodic stiffness, the very
+modes used here, so it is ``2 zeta omega_k`` on the diagonal of the reduced equations. The
+reduction adds no damping of its own (``damping`` replaces the case's ratio; it is not added
+to it). ``max_frequency`` keeps only the modes below it (Ritz truncation; the quasi-static
+error of the dropped flexibility is reported as ``truncation_error``). The projection, the
+rigid-body tolerance and the truncation estimate are :mod:`solvers.reduction`'s.
 
 Mesh forces. The force of mesh ``m`` along its normal is ``W_m = sum_q w_q (g_q x - e_q)``
 (eq. 12) plus the viscous part ``c_d <sum_q w_q g_q> v`` of eq. 35; per sample of the base
@@ -43,46 +47,9 @@ from gearsim.errors import CaseError
 from gearsim.elements.mesh.excitation import MeshExcitation
 from gearsim.assembly.periodic import LTV, _averaged_slices, build_periodic_system, train_kinematics
 from gearsim.elements.mesh.time_varying import TimeVaryingMesh, slice_rows
-from solvers.eigen import undamped_modes
-from solvers.errors import SolverError
-from solvers.nonlinear import DeadZoneSprings
+from solvers.fourier import linear_interpolate, trig_interpolate
 from solvers.periodic import PeriodicSystem
-
-#: A rigid-body mode must satisfy ``|K(tau) u0| <= RIGID_TOL |K| |u0|`` at every sample.
-RIGID_TOL = 1e-8
-
-
-def trig_eval(samples: np.ndarray, tau) -> np.ndarray:
-    """Trigonometric interpolation of periodic samples ``(n_tau, ...)`` at phases ``tau``
-    ``(m,)`` -> ``(m, ...)``, with the harmonics of :meth:`PeriodicSystem.K` (``|h| <= (n_tau -
-    1) // 2``, the Nyquist term of an even grid left out): the integrators' meaning of
-    ``K(tau)``."""
-    tau = np.atleast_1d(np.asarray(tau, dtype=float))
-    n_tau = samples.shape[0]
-    if n_tau == 1:
-        return np.broadcast_to(samples[0], (tau.size,) + samples.shape[1:]).copy()
-    coef = np.fft.fft(samples, axis=0) / n_tau
-    hmax = (n_tau - 1) // 2
-    flat = coef.reshape(n_tau, -1)
-    out = np.broadcast_to(flat[0].real, (tau.size, flat.shape[1])).copy()
-    for h in range(1, hmax + 1):
-        e = np.exp(1j * h * tau)[:, None]
-        out += 2.0 * (e * flat[h][None, :]).real
-    return out.reshape((tau.size,) + samples.shape[1:])
-
-
-def linear_eval(samples: np.ndarray, tau) -> np.ndarray:
-    """Periodic linear interpolation ``(n_tau, ...)`` at ``tau`` ``(m,)`` (the meaning of the
-    :class:`~solvers.nonlinear.DeadZoneSprings` samples)."""
-    tau = np.atleast_1d(np.asarray(tau, dtype=float))
-    n_tau = samples.shape[0]
-    if n_tau == 1:
-        return np.broadcast_to(samples[0], (tau.size,) + samples.shape[1:]).copy()
-    s = np.mod(tau, 2 * np.pi) / (2 * np.pi) * n_tau
-    i0 = np.floor(s).astype(np.int64) % n_tau
-    w = (s - np.floor(s)).reshape((-1,) + (1,) * (samples.ndim - 1))
-    return (1 - w) * samples[i0] + w * samples[(i0 + 1) % n_tau]
-
+from solvers.reduction import check_rigid, mean_modes, reduce, truncation_error
 
 @dataclass
 class GearSystem:
@@ -169,22 +136,22 @@ class GearSystem:
             s = self.system.nonlinear
             j = self.mesh_springs[name]
             B = s.B[j]
-            d = q @ B.T - linear_eval(s.e_samples[:, j], tau)
-            k = linear_eval(s.k_samples[:, j], tau)
-            c = linear_eval(s.c_samples[:, j], tau)
+            d = q @ B.T - linear_interpolate(s.e_samples[:, j], tau)
+            k = linear_interpolate(s.k_samples[:, j], tau)
+            c = linear_interpolate(s.c_samples[:, j], tau)
             b = s.backlash[j][None, :]
             h = np.where(d > 0, d, np.where(d < -b, d + b, 0.0))
             act = (d > 0) | (d < -b)
             return np.sum(k * h + np.where(act, c * (v @ B.T), 0.0), axis=1)
         a, b, c = self.mesh_rows[name]
-        return np.einsum("ij,ij->i", trig_eval(a, tau), q) - trig_eval(b, tau) + v @ c
+        return np.einsum("ij,ij->i", trig_interpolate(a, tau), q) - trig_interpolate(b, tau) + v @ c
 
     def contact_state(self, name: str, tau, q) -> np.ndarray:
         """(m, n_springs) branch of each contact spring of mesh ``name`` (+1 front contact, 0
         open, -1 back contact); nonlinear systems only."""
         s = self.system.nonlinear
         j = self.mesh_springs[name]
-        d = np.atleast_2d(q) @ s.B[j].T - linear_eval(s.e_samples[:, j], np.atleast_1d(tau))
+        d = np.atleast_2d(q) @ s.B[j].T - linear_interpolate(s.e_samples[:, j], np.atleast_1d(tau))
         return np.where(d > 0, 1, np.where(d < -s.backlash[j][None, :], -1, 0))
 
     def quasi_static(self, tau=None) -> np.ndarray:
@@ -195,44 +162,8 @@ class GearSystem:
         s = self.system
         n_tau = s.K_samples.shape[0]
         tau = 2 * np.pi * np.arange(n_tau) / n_tau if tau is None else tau
-        K, F = trig_eval(s.K_samples, tau), trig_eval(s.F_samples, tau)
+        K, F = trig_interpolate(s.K_samples, tau), trig_interpolate(s.F_samples, tau)
         return np.array([np.linalg.solve(k, f) for k, f in zip(K, F)])
-
-
-def _rigid_check(system, U):
-    """Raise if a rigid mode of the mean system is not free at every sample."""
-    if U.shape[1] == 0:
-        return
-    scale = np.abs(system.K_samples).max() * np.abs(U).max()
-    worst = max(np.abs(K @ U).max() for K in system.K_samples) / scale
-    if worst > RIGID_TOL:
-        raise SolverError(f"the mean model has {U.shape[1]} rigid-body motion(s) that K(tau) "
-                          f"does not keep free (relative |K(tau) u0| = {worst:.2e}); the "
-                          "time-varying model is singular on average only; hold the drive "
-                          "line (a shaft with torsion = 'fixed') or check the case")
-    if np.abs(system.C @ U).max() > RIGID_TOL * max(np.abs(system.C).max(), 1e-300) * \
-            np.abs(U).max():
-        raise SolverError("the damping matrix acts on a rigid-body motion of the drive line; "
-                          "give mesh damping (eq. 35) or modal damping instead")
-
-
-def _truncation_error(full, Phi_all, Ka_all, keep, omega, F, mesh):
-    """``(mean, fluctuation)`` errors of the quasi-static DTE from the truncation."""
-    B = full.outputs[f"dte:{mesh}"][0] @ Phi_all
-    Fm = F @ Phi_all
-    if full.nonlinear is not None:       # the mean only (K0 = diag omega^2)
-        xa = Fm.mean(axis=0) / omega ** 2
-        ya, yk = B @ xa, B[keep] @ xa[keep]
-        return float(abs(yk - ya) / max(abs(ya), 1e-300)), 0.0
-    ya, yk = [], []
-    for Ka, f in zip(Ka_all, Fm):
-        ya.append(B @ np.linalg.solve(Ka, f))
-        yk.append(B[keep] @ np.linalg.solve(Ka[np.ix_(keep, keep)], f[keep]))
-    ya, yk = np.array(ya), np.array(yk)
-    mean = abs(yk.mean() - ya.mean()) / max(abs(ya.mean()), 1e-300)
-    ptp = np.ptp(ya)
-    fl = np.abs((yk - yk.mean()) - (ya - ya.mean())).max() / ptp if ptp > 0 else 0.0
-    return float(mean), float(fl)
 
 
 def _mesh_rows(model, full, include, subsamples, slices, rule):
@@ -307,7 +238,9 @@ def gear_system(case_or_model, speed: float | None = None, torque: float | None 
     samples, subsamples, slices, rule
         As :func:`build_periodic_system`.
     damping : float, optional
-        Modal damping ratio added on every elastic mode.
+        The modal damping ratio ζ **replacing** ``[damping] modal_ratio`` (the one meaning of
+        damping; the same as building from ``model.with_damping(damping)``): nothing is added
+        to the case's damping.
     max_frequency : float, optional
         Keep only elastic modes below this frequency [Hz].
     balance : bool
@@ -328,22 +261,14 @@ def gear_system(case_or_model, speed: float | None = None, torque: float | None 
         raise CaseError(f"max_frequency = {max_frequency!r}: a positive frequency [Hz]")
     include = tuple(LTV) + (("rotation",) if rotation_terms else ())
     full = build_periodic_system(model, speed, torque, samples=samples, subsamples=subsamples,
-                                 include=include, nonlinear=nonlinear, slices=slices, rule=rule)
-    n = full.n
+                                 include=include, nonlinear=nonlinear, slices=slices, rule=rule,
+                                 modal_ratio=damping)
+    zeta = float(model.case.modal_damping_ratio or 0.0) if damping is None else float(damping)
     springs = full.nonlinear
-    K0 = full.K_mean()
-    if springs is not None:
-        K0 = K0 + springs.B.T @ (springs.k_samples.mean(axis=0)[:, None] * springs.B)
-    free = model.free_dofs
-    modes = undamped_modes(K0[np.ix_(free, free)], full.M[np.ix_(free, free)])
-    shapes = np.zeros((n, modes.shapes.shape[1]))
-    shapes[free] = modes.shapes
+    modes = mean_modes(full, model.free_dofs)
+    check_rigid(full, modes)
     nr = modes.n_rigid
-    U = shapes[:, :nr]
-    _rigid_check(full, U)
-    if springs is not None and nr and np.abs(springs.B @ U).max() > RIGID_TOL * \
-            np.abs(springs.B).max() * np.abs(U).max():
-        raise SolverError("a rigid-body motion of the mean model deflects the contact springs")
+    U = modes.rigid
     info = full.info
     kin_in, kin_out = info["input_gear"], info["output_gear"]
     F = full.F_samples.copy()
@@ -361,33 +286,18 @@ def gear_system(case_or_model, speed: float | None = None, torque: float | None 
         full.info = info
     fscale = max(np.abs(F).max(), 1e-300)
     unbalanced = float(np.abs(F @ U).max() / (fscale * max(np.abs(U).max(), 1e-300))) if nr else 0.0
-    omega = modes.omega[nr:]
-    Phi_all = shapes[:, nr:]
-    keep = np.ones(omega.size, bool) if max_frequency is None else \
-        omega / (2 * np.pi) < max_frequency
-    if not keep.any():
-        raise CaseError(f"max_frequency = {max_frequency:.4g} Hz: no elastic mode below it "
-                        f"(lowest {omega[0] / (2 * np.pi):.4g} Hz)")
-    Phi = Phi_all[:, keep]
-    Ka = np.einsum("ia,kij,jb->kab", Phi_all, full.K_samples, Phi_all, optimize=True)
-    Ka = 0.5 * (Ka + np.swapaxes(Ka, 1, 2))
-    trunc = (0.0, 0.0)
-    if not keep.all():
-        trunc = _truncation_error(full, Phi_all, Ka, keep, omega, F, model.case.meshes[0].name)
-    Kr = np.ascontiguousarray(Ka[:, keep][:, :, keep])
-    Cr = Phi.T @ full.C @ Phi
-    zeta = float(damping or 0.0)
-    if zeta:
-        Cr = Cr + np.diag(2.0 * zeta * omega[keep])
-    Cr = 0.5 * (Cr + Cr.T)
-    nl = None
-    if springs is not None:
-        nl = DeadZoneSprings(springs.B @ Phi, springs.k_samples, springs.e_samples,
-                             springs.backlash, springs.c_samples)
-    outputs = {k: B @ Phi for k, B in full.outputs.items()}
-    red = PeriodicSystem(np.eye(Phi.shape[1]), Cr, Kr, F @ Phi, full.omega, nl, outputs,
-                         [f"mode{k + 1}" for k in range(Phi.shape[1])])
+    try:
+        reduction = reduce(full, modes=modes, max_frequency=max_frequency, check=False)
+    except ValueError as exc:
+        raise CaseError(str(exc)) from None
+    keep = reduction.keep
+    trunc = truncation_error(full, modes, keep,
+                             full.outputs[f"dte:{model.case.meshes[0].name}"][0])
+    red = reduction.system
+    red.dof_names = [f"mode{k + 1}" for k in range(keep.size)]
     red.info = info
+    Phi = reduction.Phi
+    omega = modes.omega
     gs = GearSystem(model=model, system=red, full=full, Phi=Phi,
                     frequencies_hz=omega[keep] / (2 * np.pi), n_rigid=nr,
                     speed=float(full.omega * float(info["base_period_revolutions"])),

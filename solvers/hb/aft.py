@@ -23,6 +23,7 @@ from typing import Optional
 
 import numpy as np
 
+from ..fourier import dft, linear_interpolate
 from ..nonlinear import DeadZoneSprings
 from .basis import HarmonicBasis
 
@@ -48,24 +49,11 @@ class AFTTerms:
     jv_xprime: Optional[np.ndarray]
 
 
-def _interp_periodic(samples: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    """Linear interpolation of periodic samples (n_tau, m) at phases ``tau`` -> (len(tau), m)."""
-    n_tau = samples.shape[0]
-    if n_tau == 1:
-        return np.broadcast_to(samples[0], (tau.size, samples.shape[1])).copy()
-    s = np.mod(tau, 2 * np.pi) / (2 * np.pi) * n_tau
-    fl = np.floor(s)
-    i0 = fl.astype(int) % n_tau
-    w = (s - fl)[:, None]
-    return (1 - w) * samples[i0] + w * samples[(i0 + 1) % n_tau]
-
-
 def _jacobian_harmonics(samples: np.ndarray, H: int) -> np.ndarray:
     """DFT coefficients ``h = -2H..2H`` of samples (n_time, ...)."""
-    n_time = samples.shape[0]
-    spec = np.fft.fft(samples, axis=0) / n_time
+    spec = dft(samples)
     h = np.arange(-2 * H, 2 * H + 1)
-    return spec[np.mod(h, n_time)]
+    return spec[np.mod(h, samples.shape[0])]
 
 
 def _coverage(s: np.ndarray) -> np.ndarray:
@@ -116,9 +104,9 @@ def dead_zone_samples(nl: DeadZoneSprings, x: np.ndarray, v: np.ndarray, tau: np
     sampled force, as Newton's method needs.
     """
     B = nl.B
-    k = _interp_periodic(nl.k_samples, tau)
-    e = _interp_periodic(nl.e_samples, tau)
-    c = _interp_periodic(nl.c_samples, tau)
+    k = linear_interpolate(nl.k_samples, tau)
+    e = linear_interpolate(nl.e_samples, tau)
+    c = linear_interpolate(nl.c_samples, tau)
     d = x @ B.T - e
     b = nl.backlash[None, :]
     front = d > 0

@@ -17,6 +17,7 @@ from typing import Iterator, Optional
 import numpy as np
 
 from ..errors import SolverError
+from ..fourier import linear_interpolate, trig_interpolate
 from ..nonlinear import DeadZoneSprings
 from ..periodic import PeriodicSystem
 from .basis import HarmonicBasis
@@ -205,11 +206,10 @@ def contact_guess(system: PeriodicSystem, basis: HarmonicBasis) -> np.ndarray:
     if isinstance(nl, DeadZoneSprings):
         n_tau = max(nl.k_samples.shape[0], system.K_samples.shape[0], system.F_samples.shape[0])
         tau = 2 * np.pi * np.arange(n_tau) / n_tau
-        from .aft import _interp_periodic
-        k = _interp_periodic(nl.k_samples, tau)
-        e = _interp_periodic(nl.e_samples, tau)
-        Kt = np.array([system.K(t) for t in tau]) + np.einsum("ci,tc,cj->tij", nl.B, k, nl.B)
-        Ft = np.array([system.F(t) for t in tau]) + (k * e) @ nl.B
+        k = linear_interpolate(nl.k_samples, tau)
+        e = linear_interpolate(nl.e_samples, tau)
+        Kt = trig_interpolate(system.K_samples, tau) + np.einsum("ci,tc,cj->tij", nl.B, k, nl.B)
+        Ft = trig_interpolate(system.F_samples, tau) + (k * e) @ nl.B
         lin = dataclasses.replace(lin, K_samples=Kt, F_samples=Ft)
     try:
         op = LTVOperator(lin, basis)

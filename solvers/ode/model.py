@@ -26,6 +26,7 @@ from typing import Any, Optional
 import numpy as np
 
 from solvers.errors import SolverError
+from solvers.fourier import dft, real_coefficients, resample_linear
 from solvers.nonlinear import DeadZoneSprings
 from solvers.periodic import PeriodicSystem
 from solvers.ode import rhs_kernels as rk
@@ -357,18 +358,16 @@ def _split_low_rank(K_stack, low_rank, rel_tol=1e-13):
 
 
 def _real_stack(samples, harmonics, drop_tol):
-    """Real Fourier stack of periodic samples (n_tau, ...) -> (orders, stack)."""
-    n_tau = samples.shape[0]
-    coef = np.fft.fft(samples, axis=0) / n_tau
-    hmax = (n_tau - 1) // 2
-    if harmonics is not None:
-        hmax = min(hmax, int(harmonics))
-    blocks = [coef[0].real]
+    """Real Fourier stack of periodic samples (n_tau, ...) -> (orders, stack)
+    (:func:`solvers.fourier.real_coefficients`; orders below ``drop_tol`` of the largest
+    coefficient are dropped)."""
+    a, b = real_coefficients(samples, harmonics)
+    hmax = a.shape[0] - 1
+    blocks = [a[0]]
     orders = []
-    scale = np.max(np.abs(coef[: hmax + 1])) if coef.size else 0.0
+    scale = np.max(np.abs(dft(samples)[: hmax + 1])) if samples.size else 0.0
     for h in range(1, hmax + 1):
-        c = 2.0 * coef[h].real
-        s = -2.0 * coef[h].imag
+        c, s = a[h], b[h]
         if scale > 0 and max(np.max(np.abs(c)), np.max(np.abs(s))) > drop_tol * scale:
             orders.append(h)
             blocks += [c, s]
@@ -385,14 +384,4 @@ def _common_grid(*arrays):
     if L * arrays[0].shape[1] > 10_000_000:
         raise ValueError(f"spring sample grids {sizes} have no common grid of reasonable size; "
                          "sample k, e and c on the same phase grid")
-    out = np.empty((len(arrays), L, arrays[0].shape[1]))
-    for i, a in enumerate(arrays):
-        m = a.shape[0]
-        if m == L:
-            out[i] = a
-        else:
-            pos = np.arange(L) * m / L
-            i0 = np.floor(pos).astype(int)
-            w = (pos - i0)[:, None]
-            out[i] = (1 - w) * a[i0 % m] + w * a[(i0 + 1) % m]
-    return out
+    return np.stack([resample_linear(a, L) for a in arrays])

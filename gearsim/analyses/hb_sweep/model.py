@@ -50,6 +50,8 @@ from gearsim.errors import CaseError
 from solvers.errors import SolverError
 from solvers.nonlinear import DeadZoneSprings
 from solvers.periodic import PeriodicSystem
+from solvers.reduction import RIGID_TOL, MeanModes, check_rigid, mean_modes
+from solvers.reduction import project as _project
 
 STABILITY = ("hill", "monodromy", "none")
 CONTACT_DAMPING = ("linear", "contact")
@@ -266,7 +268,6 @@ def build_speed_model(case, settings: SweepSettings = SweepSettings()) -> SpeedM
     """
     from gearsim.assembly.lti import build_lti_model
     from gearsim.assembly.periodic import build_periodic_system
-    from solvers.eigen import undamped_modes
 
     settings.validate()
     if settings.damping is not None:
@@ -292,32 +293,26 @@ def build_speed_model(case, settings: SweepSettings = SweepSettings()) -> SpeedM
         raise CaseError("the model has no damping ([damping] modal_ratio, meshes[].damping_ratio "
                         "and damping_proportional are all 0): its steady response is unbounded at "
                         "every resonance; give a modal damping ratio (--damping, e.g. 0.02)")
-    K0 = system.K_mean()
-    if nl is not None:
-        K0 = K0 + nl.B.T @ (nl.k_samples.mean(axis=0)[:, None] * nl.B)
-    free = model.free_dofs
-    md = undamped_modes(K0[np.ix_(free, free)], system.M[np.ix_(free, free)])
-    n_rigid = md.n_rigid
-    n_elastic = md.shapes.shape[1] - n_rigid
+    modes = mean_modes(system, model.free_dofs)
+    n_rigid = modes.n_rigid
+    n_elastic = modes.n_elastic
     m = settings.modes
     if m is None:
         m = n_elastic if not settings.nonlinear else min(n_elastic, NLTV_MAX_MODES)
     if m > n_elastic:
         raise CaseError(f"modes = {m}: the model has {n_elastic} elastic modes "
                         f"({n_rigid} rigid-body mode(s) removed); allowed 1..{n_elastic}")
-    Phi = np.zeros((system.n, m))
-    Phi[free] = md.shapes[:, n_rigid:n_rigid + m]
-    R = np.zeros((system.n, n_rigid))
-    R[free] = md.shapes[:, :n_rigid]
+    R = modes.rigid
     unbalanced = 0.0
     if n_rigid:
-        _check_decoupled(system, R)
+        _check_decoupled(system, R, modes=modes)
         work = np.abs(system.F_samples @ R)                    # (n_tau, n_rigid) net
         gross = np.abs(system.F_samples) @ np.abs(R)            # sum of |F_i R_i|
         unbalanced = float(np.max(np.divide(work, gross, out=np.zeros_like(work),
                                             where=gross > 0)))
+    Phi = modes.shapes[:, :m]
     reduced = project(system, Phi)
-    w_n = 2 * math.pi * md.frequencies_hz[n_rigid:n_rigid + m]
+    w_n = modes.omega[:m]
     Cd = np.diag(reduced.C).copy()
     if reduced.nonlinear is not None:
         Br = reduced.nonlinear.B
@@ -327,50 +322,41 @@ def build_speed_model(case, settings: SweepSettings = SweepSettings()) -> SpeedM
     info["base_period_revolutions"] = str(info["base_period_revolutions"])
     info["undamped_modes"] = undamped
     return SpeedModel(reduced, Phi, base_period, meshes, harm,
-                      md.frequencies_hz[n_rigid:n_rigid + m], n_rigid, n_elastic, unbalanced,
+                      modes.frequencies_hz[:m], n_rigid, n_elastic, unbalanced,
                       case, settings, info)
 
 
-def _check_decoupled(system: PeriodicSystem, R: np.ndarray, tol: float = 1e-8) -> None:
-    """The rigid modes must be a null space of every stiffness sample, of ``C`` and of the
-    contact rows (true for positive semi-definite samples with a singular mean)."""
-    scale = max(float(np.abs(system.K_samples).max()), 1e-300)
-    worst = float(np.abs(np.matmul(system.K_samples, R)).max()) / scale
-    nl = system.nonlinear
-    if nl is not None:
-        worst = max(worst, float(np.abs(nl.B @ R).max() / max(np.abs(nl.B).max(), 1e-300)))
-    c = float(np.abs(system.C).max())
-    if c > 0:
-        worst = max(worst, float(np.abs(system.C @ R).max()) / c)
-    if worst > tol:
-        raise SolverError(f"speed sweep: the rigid-body mode(s) of the mean stiffness are coupled "
-                          f"by the time-varying stiffness or damping (relative {worst:.2e}); "
-                          f"they cannot be removed")
+def _check_decoupled(system: PeriodicSystem, R: np.ndarray, tol: float = RIGID_TOL, *,
+                     modes: MeanModes | None = None) -> None:
+    """The rigid modes ``R`` must be a null space of every stiffness sample, of ``C`` and of the
+    contact rows (true for positive semi-definite samples with a singular mean): the one test of
+    :func:`solvers.reduction.check_rigid` (``modes``: the mean modes ``R`` came from)."""
+    if modes is None:
+        modes = mean_modes(system)
+    modes = MeanModes(modes.omega, modes.shapes, R, modes.lam_max)
+    try:
+        check_rigid(system, modes, tol)
+    except SolverError as exc:
+        raise SolverError(f"speed sweep: {exc}") from None
 
 
 def project(system: PeriodicSystem, Phi: np.ndarray) -> PeriodicSystem:
-    """Galerkin projection ``x = Phi q`` of a periodic system (as :func:`solvers.hb.modal_reduction`
-    does for its own modes): ``Phi^T M Phi``, ``Phi^T C Phi``, ``Phi^T K(tau) Phi``, ``Phi^T F``,
-    output rows ``B Phi``, contact rows ``B Phi``."""
-    K = np.matmul(np.matmul(Phi.T[None], system.K_samples), Phi[None])
+    """Galerkin projection ``x = Phi q`` of a periodic system on mass-normalised modes
+    (:func:`solvers.reduction.project`): ``M = I``, ``Phi^T C Phi``, ``Phi^T K(tau) Phi``,
+    ``Phi^T F``, output rows ``B Phi``, contact rows ``B Phi``."""
     nl = system.nonlinear
     if nl is not None and not isinstance(nl, DeadZoneSprings):
         raise TypeError("project: only DeadZoneSprings nonlinear forces are supported")
-    nl_r = None if nl is None else DeadZoneSprings(nl.B @ Phi, nl.k_samples, nl.e_samples,
-                                                   nl.backlash, nl.c_samples)
-    sym = lambda A: 0.5 * (A + A.T)   # noqa: E731
-    return PeriodicSystem(sym(Phi.T @ system.M @ Phi), Phi.T @ system.C @ Phi, K,
-                          system.F_samples @ Phi, system.omega, nl_r,
-                          {k: np.asarray(B) @ Phi for k, B in system.outputs.items()},
-                          [f"mode {i + 1}" for i in range(Phi.shape[1])])
+    return _project(system, Phi, mass_normalised=True)
 
 
 def restrict(system: PeriodicSystem, m: int) -> PeriodicSystem:
-    """The first ``m`` (modal) coordinates of a linear reduced system (the stability model)."""
-    s = slice(0, m)
-    return PeriodicSystem(system.M[s, s], system.C[s, s], system.K_samples[:, s, s],
-                          system.F_samples[:, s], system.omega, None,
-                          {k: B[:, s] for k, B in system.outputs.items()})
+    """The first ``m`` (modal) coordinates of a linear reduced system (the stability model):
+    the projection on the first ``m`` unit vectors."""
+    red = _project(dataclasses.replace(system, nonlinear=None), np.eye(system.n)[:, :m],
+                   mass_normalised=False)
+    red.dof_names = None
+    return red
 
 
 # ----------------------------------------------------------------------------- DTE metrics

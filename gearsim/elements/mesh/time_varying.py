@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from solvers.periodic import fourier_coefficients  # noqa: F401  (re-exported)
+from solvers.fourier import fourier_coefficients  # noqa: F401  (re-exported)
 from gearsim.errors import CaseError
 from gearsim.elements.geometry import (ConstantStiffness, GearGeometry, GearPair, IsoStiffness,
                               TabulatedStiffness, slice_contact_lines)
