@@ -10,7 +10,7 @@ pushes back with
     h(\\delta) = \\begin{cases} \\delta & \\delta > 0 \\\\ 0 & -b_j \\le \\delta \\le 0 \\\\
     \\delta + b_j & \\delta < -b_j \\end{cases}
 
-(front contact, separation, back contact). ``b_j = inf`` gives a spring that can only lose
+(front contact, separation, back contact; the law of :mod:`solvers.dead_zone`). ``b_j = inf`` gives a spring that can only lose
 contact. A viscous part ``c_j(tau) B_j v`` acts while in contact. The generalized force added on
 the left-hand side is ``B^T f``. ``k``, ``c`` and ``e`` are periodic in ``tau`` and given as samples
 on the same uniform grid as the system's ``K_samples``; they are evaluated by linear
@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .dead_zone import branch_deflection_array, contact_branch_array
 from .fourier import linear_interpolate
 
 
@@ -89,7 +90,7 @@ class DeadZoneSprings:
 
     def state(self, delta: np.ndarray) -> np.ndarray:
         """+1 front contact, 0 separated, -1 back contact, per spring."""
-        return np.where(delta > 0, 1, np.where(delta < -self.backlash, -1, 0))
+        return contact_branch_array(delta, self.backlash)
 
     def gaps(self, x: np.ndarray, tau: float) -> np.ndarray:
         """Switching functions (2 n_c): ``delta_j`` and ``delta_j + b_j``; contact changes where one
@@ -104,9 +105,9 @@ class DeadZoneSprings:
         d = self.deflection(x, tau)
         k = self.stiffness(tau)
         c = self._at(self.c_samples, tau)
-        h = np.where(d > 0, d, np.where(d < -self.backlash, d + self.backlash, 0.0))
-        active = (d > 0) | (d < -self.backlash)
-        return k * h + np.where(active, c * (self.B @ v), 0.0)
+        branch = contact_branch_array(d, self.backlash)
+        h = branch_deflection_array(d, self.backlash, branch)
+        return k * h + np.where(branch != 0, c * (self.B @ v), 0.0)
 
     def force(self, x: np.ndarray, v: np.ndarray, tau: float) -> np.ndarray:
         """Generalized force ``B^T f`` (left-hand side)."""
@@ -115,7 +116,7 @@ class DeadZoneSprings:
     def jacobian(self, x: np.ndarray, v: np.ndarray, tau: float):
         """``(dF/dx, dF/dv)`` of :meth:`force`, each (n, n)."""
         d = self.deflection(x, tau)
-        active = ((d > 0) | (d < -self.backlash)).astype(float)
+        active = (contact_branch_array(d, self.backlash) != 0).astype(float)
         k = self.stiffness(tau) * active
         c = self._at(self.c_samples, tau) * active
         return self.B.T @ (k[:, None] * self.B), self.B.T @ (c[:, None] * self.B)

@@ -47,6 +47,7 @@ from gearsim.errors import CaseError
 from gearsim.elements.mesh.excitation import MeshExcitation
 from gearsim.assembly.periodic import LTV, _averaged_slices, build_periodic_system, train_kinematics
 from gearsim.elements.mesh.time_varying import TimeVaryingMesh, slice_rows
+from solvers.dead_zone import branch_deflection_array, contact_branch_array
 from solvers.fourier import linear_interpolate, trig_interpolate
 from solvers.periodic import PeriodicSystem
 from solvers.reduction import check_rigid, mean_modes, reduce, truncation_error
@@ -140,9 +141,9 @@ class GearSystem:
             k = linear_interpolate(s.k_samples[:, j], tau)
             c = linear_interpolate(s.c_samples[:, j], tau)
             b = s.backlash[j][None, :]
-            h = np.where(d > 0, d, np.where(d < -b, d + b, 0.0))
-            act = (d > 0) | (d < -b)
-            return np.sum(k * h + np.where(act, c * (v @ B.T), 0.0), axis=1)
+            branch = contact_branch_array(d, b)
+            h = branch_deflection_array(d, b, branch)
+            return np.sum(k * h + np.where(branch != 0, c * (v @ B.T), 0.0), axis=1)
         a, b, c = self.mesh_rows[name]
         return np.einsum("ij,ij->i", trig_interpolate(a, tau), q) - trig_interpolate(b, tau) + v @ c
 
@@ -152,7 +153,7 @@ class GearSystem:
         s = self.system.nonlinear
         j = self.mesh_springs[name]
         d = np.atleast_2d(q) @ s.B[j].T - linear_interpolate(s.e_samples[:, j], np.atleast_1d(tau))
-        return np.where(d > 0, 1, np.where(d < -s.backlash[j][None, :], -1, 0))
+        return contact_branch_array(d, s.backlash[j][None, :])
 
     def quasi_static(self, tau=None) -> np.ndarray:
         """(m, n_r) static solution ``K(tau)^-1 F(tau)`` at phases ``tau`` (default the sample

@@ -23,6 +23,7 @@ from typing import Optional
 
 import numpy as np
 
+from ..dead_zone import branch_deflection_array, contact_branch_array
 from ..fourier import dft, linear_interpolate
 from ..nonlinear import DeadZoneSprings
 from .basis import HarmonicBasis
@@ -109,10 +110,9 @@ def dead_zone_samples(nl: DeadZoneSprings, x: np.ndarray, v: np.ndarray, tau: np
     c = linear_interpolate(nl.c_samples, tau)
     d = x @ B.T - e
     b = nl.backlash[None, :]
-    front = d > 0
-    back = d < -b
-    active = front | back
-    h = np.where(front, d, np.where(back, d + np.where(np.isfinite(b), b, 0.0), 0.0))
+    branch = contact_branch_array(d, b)
+    active = branch != 0
+    h = branch_deflection_array(d, b, branch)
     fs = k * h + np.where(active, c * (v @ B.T), 0.0)
     if coverage:
         fin = np.isfinite(b)

@@ -28,6 +28,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from solvers.dead_zone import branch_deflection, contact_branch
+
 TWO_PI = 2.0 * np.pi
 
 
@@ -183,12 +185,7 @@ def spring_samples(tau, S, kk, ee, cc):
 def spring_modes(delta, backlash, out):
     """Contact state from the deflections: +1 if delta > 0, -1 if delta < -b, else 0."""
     for j in range(delta.shape[0]):
-        if delta[j] > 0.0:
-            out[j] = 1
-        elif backlash[j] >= 0.0 and delta[j] < -backlash[j]:
-            out[j] = -1
-        else:
-            out[j] = 0
+        out[j] = contact_branch(delta[j], backlash[j])
 
 
 @njit(cache=True, fastmath=True)
@@ -208,7 +205,8 @@ def any_bad(x, max_abs):
 def spring_forces(tau, x, v, B, S, backlash, mode, frozen, f, kact, cact):
     """Spring forces ``f`` (n_c) and the active stiffness / damping of each spring.
 
-    ``f_j = k_j h(delta_j) + c_j (B_j v)`` on the branch given by the mode (0 when open).
+    ``f_j = k_j h(delta_j) + c_j (B_j v)`` on the branch given by the mode (0 when open): the
+    law of :mod:`solvers.dead_zone`.
     """
     n_c = B.shape[0]
     n = B.shape[1]
@@ -222,20 +220,9 @@ def spring_forces(tau, x, v, B, S, backlash, mode, frozen, f, kact, cact):
         for i in range(n):
             d += B[j, i] * x[i]
             bv += B[j, i] * v[i]
-        if frozen:
-            m = mode[j]
-        elif d > 0.0:
-            m = 1
-        elif backlash[j] >= 0.0 and d < -backlash[j]:
-            m = -1
-        else:
-            m = 0
-        if m == 1:
-            f[j] = kk[j] * d + cc[j] * bv
-            kact[j] = kk[j]
-            cact[j] = cc[j]
-        elif m == -1:
-            f[j] = kk[j] * (d + backlash[j]) + cc[j] * bv
+        m = mode[j] if frozen else contact_branch(d, backlash[j])
+        if m != 0:
+            f[j] = kk[j] * branch_deflection(d, backlash[j], m) + cc[j] * bv
             kact[j] = kk[j]
             cact[j] = cc[j]
         else:
