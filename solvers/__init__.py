@@ -1,4 +1,4 @@
-"""Generic numerics for periodic second-order systems (no physics, no gears).
+"""Generic numerics for periodic second-order systems (no physics, no machine elements).
 
 Modules: :mod:`solvers.periodic` (the system), :mod:`solvers.eigen` (LTI modes),
 :mod:`solvers.ode` (time integration backends), :mod:`solvers.hb` (harmonic balance),
