@@ -139,6 +139,8 @@ def test_modal_result_dataset_and_plots():
     assert back.labels == res.labels and back.reference["values"] == res.reference["values"]
     fig, ax = plt.subplots()
     assert back.plot_mode_shape(2, ax) is ax and res.plot_frequencies(ax) is ax
-    fig2 = res.plot_mode_shapes([2, 3])
-    assert len([a for a in fig2.axes if a.collections]) == 2
+    axes = res.plot_mode_shapes([2, 3])
+    assert len([a for a in axes[0].figure.axes if a.collections]) == 2
+    own = plt.subplots(1, 2)[1]
+    assert list(res.plot_mode_shapes([2, 3], ax=own)) == list(own)
     plt.close("all")

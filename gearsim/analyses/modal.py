@@ -222,12 +222,13 @@ class ModalResult(Result):
         from gearsim.results.plots import plot_mode_shape
         return plot_mode_shape(self.lti, self, self._index(mode), new_axes(ax))
 
-    def plot_mode_shapes(self, modes=None, fig=None, columns: int = 4):
-        """A figure of several mode shapes (mode numbers; default the first 8 elastic modes);
-        returns the figure."""
+    def plot_mode_shapes(self, modes=None, ax=None, columns: int = 4):
+        """Several mode shapes (mode numbers of the table; default the first 8 elastic modes),
+        one per axes of ``ax`` or on a new figure of ``columns`` columns; returns the axes
+        (``axes[0].figure`` is the figure)."""
         from gearsim.results.plots import plot_mode_shapes
         idx = None if modes is None else [self._index(m) for m in modes]
-        return plot_mode_shapes(self.lti, self, idx, fig=fig, columns=columns)
+        return plot_mode_shapes(self.lti, self, idx, ax=ax, columns=columns)
 
 
 def _nan(values) -> np.ndarray:

@@ -59,26 +59,32 @@ def plot_mode_shape(model, result, k: int, ax):
     return ax
 
 
-def plot_mode_shapes(model, result, modes=None, fig=None, columns: int = 4):
-    """A figure of the mode shapes ``modes`` (0-based indices; default the first 8 elastic
-    modes), on ``fig`` (cleared) or a new figure; returns the figure (nothing is saved)."""
+def plot_mode_shapes(model, result, modes=None, ax=None, columns: int = 4):
+    """The mode shapes ``modes`` (0-based indices; default the first 8 elastic modes), one per
+    axes of ``ax`` (a sequence of axes, at least one per mode) or on a new figure of
+    ``columns`` columns; returns the axes used (a 1-D array; ``axes[0].figure`` is the figure).
+    Nothing is saved."""
+    import numpy as np
     f = result.frequencies_hz
     if modes is None:
         modes = [k for k in range(len(f)) if f[k] > 0][:8]
     modes = list(modes)
-    columns = max(1, min(columns, len(modes) or 1))
-    rows = max(1, math.ceil(len(modes) / columns))
-    if fig is None:
-        import matplotlib.pyplot as plt
-        fig = plt.figure(figsize=(3.2 * columns, 3.0 * rows))
+    if ax is None:
+        from matplotlib.figure import Figure
+        columns = max(1, min(columns, len(modes) or 1))
+        rows = max(1, math.ceil(len(modes) / columns))
+        fig = Figure(figsize=(3.2 * columns, 3.0 * rows))
+        axes = fig.subplots(rows, columns, squeeze=False).ravel()
+        fig.suptitle(f"{model.case.name}: mode shapes (colour: axial displacement; line: "
+                     f"in-plane edge motion)", fontsize=9)
     else:
-        fig.clear()
-    axes = fig.subplots(rows, columns, squeeze=False)
-    for ax in axes.ravel():
-        ax.set_axis_off()
-    for ax, k in zip(axes.ravel(), modes):
-        plot_mode_shape(model, result, k, ax)
-    fig.suptitle(f"{model.case.name}: mode shapes (colour: axial displacement; line: "
-                 f"in-plane edge motion)", fontsize=9)
-    fig.tight_layout()
-    return fig
+        axes = np.asarray(ax, dtype=object).ravel()
+        if axes.size < len(modes):
+            raise ValueError(f"ax: {axes.size} axes for {len(modes)} mode shapes")
+    for a in axes:
+        a.set_axis_off()
+    for a, k in zip(axes, modes):
+        plot_mode_shape(model, result, k, a)
+    if ax is None:
+        axes[0].figure.tight_layout()
+    return axes

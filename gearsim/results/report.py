@@ -75,11 +75,11 @@ def _zeta(ctx) -> float:
 
 # ---------------------------------------------------------------------------- sections
 def section_summary(ctx: ReportContext) -> str:
-    info = ctx.model.check().summary()
-    rows = [(g["name"], g["body"], g["dof"], f"{1e3 * g['outer_radius']:.4g}",
-             f"{1e3 * g['inner_radius']:.4g}", f"{1e3 * g['thickness']:.4g}", g["holes"],
-             f"{np.degrees(g['helix_angle']):.4g}") for g in info["gears"]]
-    meshes = [(m["name"], " → ".join(m["gears"]), f"{m['stiffness']:.4g}")
+    info = ctx.model.check().to_dict()
+    rows = [(g["name"], g["body"], g["dof"], f"{g['outer_radius_mm']:.4g}",
+             f"{g['inner_radius_mm']:.4g}", f"{g['thickness_mm']:.4g}", g["holes"],
+             f"{g['helix_angle_deg']:.4g}") for g in info["gears"]]
+    meshes = [(m["name"], " → ".join(m["gears"]), f"{m['stiffness_N_per_m']:.4g}")
               for m in info["meshes"]]
     return (table_html(["gear", "body", "dof", "ro [mm]", "ri [mm]", "t [mm]", "holes",
                         "helix [deg]"], rows)
@@ -99,8 +99,7 @@ def section_modes(ctx: ReportContext) -> str:
                      "" if e is None else f"{e:+.2f}"))
     note = (f"<p>Reference: {html.escape(ref['label'])}; rms {ref['rms_error_pct']:.2f} %, "
             f"max {ref['max_error_pct']:.2f} %.</p>" if ref else "")
-    from matplotlib.figure import Figure
-    img = figure_png(result.plot_mode_shapes(fig=Figure()))
+    img = figure_png(result.plot_mode_shapes()[0].figure)
     header = ["mode", "f [Hz]", "label", "paper [Hz]", "error %"]
     if not ref:
         header, rows = header[:3], [r[:3] for r in rows]
@@ -115,7 +114,7 @@ def section_frf(ctx: ReportContext) -> str:
     freqs = np.linspace(10.0, f_top, 400 if ctx.quick else 1500)
     res = ctx.model.frf(point, point, freqs, damping=_zeta(ctx))
     fig, ax = _figure()
-    res.plot(ax=ax)
+    res.plot_magnitude(ax=ax)
     fig.tight_layout()
     return (f"<p>Transverse driving-point accelerance at {html.escape(point)} "
             f"(ζ = {_zeta(ctx):g}).</p>" + figure_png(fig))
@@ -142,8 +141,8 @@ def section_static_te(ctx: ReportContext) -> str:
     rows = [("contact ratios", ratios),
             ("STE peak-to-peak [µm]", f"{1e6 * res.peak_to_peak:.4g}"),
             ("STE mesh-order harmonics 1–4 [µm]", harm),
-            ("mean mesh stiffness [N/m]", f"{s['mesh_stiffness_mean']:.4g}"),
-            ("stiffness fluctuation [%]", f"{s['mesh_stiffness_fluctuation_percent']:.3g}")]
+            ("mean mesh stiffness [N/m]", f"{s['mesh_stiffness_mean_N_per_m']:.4g}"),
+            ("stiffness fluctuation [%]", f"{100 * s['mesh_stiffness_fluctuation_N_per_m'] / s['mesh_stiffness_mean_N_per_m']:.3g}")]
     return (f"<p>Loaded static TE of mesh {html.escape(res.mesh)} at {torque:g} N·m.</p>"
             + table_html(["quantity", "value"], rows) + figure_png(fig))
 
@@ -166,15 +165,17 @@ def section_dte(ctx: ReportContext) -> str:
         rows.append((mesh, f"{1e6 * d['dte_rms']:.4g}", f"{1e6 * d['dte_peak_to_peak']:.4g}",
                      ", ".join(f"{1e6 * a:.3g}" for a in amps),
                      f"{d['dynamic_factor']:.3f}"))
-    fig, (top, bottom) = _figure(2, 1, size=(7, 6))
-    res.plot_trace(ax=top)
-    res.plot_spectrum(ax=bottom)
-    fig.tight_layout()
+    imgs = ""
+    for draw in (res.plot_trace, res.plot_spectrum):
+        fig, ax = _figure(size=(7, 3.4))
+        draw(ax=ax)
+        fig.tight_layout()
+        imgs += figure_png(fig)
     return (f"<p>Steady state at {op.speed / RPM:.0f} rpm and {op.torque:g} N·m "
             f"with {100 * zeta:g} % modal damping ({res.backend}, {res.n_periods} periods to "
             f"steady state).</p>"
             + table_html(["mesh", "DTE rms [µm]", "DTE p-p [µm]", "orders 1–3 [µm]",
-                          "dynamic factor"], rows) + figure_png(fig))
+                          "dynamic factor"], rows) + imgs)
 
 
 def section_dte_sweep(ctx: ReportContext) -> str:

@@ -90,7 +90,7 @@ def run(args) -> int:
     result = model.modal(n_modes=args.modes)
     if args.plot:
         os.makedirs(args.out, exist_ok=True)
-        save(result.plot_mode_shapes(), os.path.join(args.out, "modes.png"), dpi=110)
+        save(result.plot_mode_shapes()[0].figure, os.path.join(args.out, "modes.png"), dpi=110)
     if args.json:
         print(json.dumps(result.to_dict(), indent=1))
     else:
