@@ -37,6 +37,7 @@ import numpy as np
 from solvers import floquet_kernels as fk
 from solvers.errors import SolverError
 from solvers.floquet import flow, gauss_legendre_tableau
+from solvers.fourier import real_coefficients, trig_interpolate
 from solvers.hb.threads import single_blas_thread
 from solvers.ode import compile_system, integrate
 from solvers.ode.model import CompiledSystem
@@ -194,34 +195,17 @@ def augmented(system: PeriodicSystem) -> PeriodicSystem:
 
 
 def _resample(samples, n_tau):
-    """Trigonometric interpolant of ``samples`` on ``n_tau`` points (``n_tau`` a multiple of
-    their count: the interpolant is unchanged, zero padding in frequency)."""
-    m = samples.shape[0]
-    if m == n_tau:
+    """The trigonometric interpolant of ``samples`` (:func:`solvers.fourier.trig_interpolate`)
+    on ``n_tau`` points (a multiple of their count: the interpolant is unchanged)."""
+    if samples.shape[0] == n_tau:
         return samples
-    if m == 1:
-        return np.repeat(samples, n_tau, axis=0)
-    hmax = (m - 1) // 2
-    coef = np.fft.fft(samples, axis=0) / m
-    full = np.zeros((n_tau,) + samples.shape[1:], dtype=complex)
-    for h in range(-hmax, hmax + 1):
-        full[h % n_tau] = coef[h % m]
-    return np.fft.ifft(full * n_tau, axis=0).real
+    return trig_interpolate(samples, 2 * np.pi * np.arange(n_tau) / n_tau)
 
 
 def _trig_stacks(S):
-    """Cosine/sine stacks of the trigonometric interpolant of samples ``S`` (n_tau, n, n), the
-    Nyquist term of an even grid left out (as :meth:`PeriodicSystem.K`)."""
-    n_tau = S.shape[0]
-    hmax = (n_tau - 1) // 2
-    coef = np.fft.fft(S, axis=0) / n_tau
-    Pc = np.zeros((hmax + 1,) + S.shape[1:])
-    Ps = np.zeros_like(Pc)
-    Pc[0] = coef[0].real
-    for h in range(1, hmax + 1):
-        Pc[h] = 2 * coef[h].real
-        Ps[h] = -2 * coef[h].imag
-    # drop harmonics that are FFT round-off (as the integrators do): cheaper evaluation
+    """Cosine/sine stacks (:func:`solvers.fourier.real_coefficients`) of samples ``S``
+    (n_tau, n, n), the harmonics that are FFT round-off dropped (as the integrators do)."""
+    Pc, Ps = real_coefficients(S)
     big = np.max(np.abs(np.concatenate([Pc, Ps], axis=1)), axis=(1, 2))
     keep = np.flatnonzero(big > 1e-14 * max(big.max(), 1e-300))
     last = int(keep.max()) if keep.size else 0

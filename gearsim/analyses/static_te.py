@@ -32,8 +32,9 @@ from gearsim.case.units import as_si
 from gearsim.results.base import Result, new_axes
 from gearsim.errors import CaseError
 from gearsim.elements.mesh.excitation import MeshExcitation
-from gearsim.elements.mesh.mesh_kernels import mesh_rows_kernel
-from gearsim.elements.mesh.time_varying import TimeVaryingMesh, slice_rows
+from gearsim.elements.mesh.time_varying import TimeVaryingMesh, pitch_point_row, slice_rows
+from solvers.dead_zone import dead_zone
+from solvers.fourier import dft
 
 
 @dataclass(repr=False, eq=False)
@@ -78,7 +79,7 @@ class StaticTEResult(Result):
     def harmonics(self, n: int = 5) -> np.ndarray:
         """Amplitudes [m] of mesh orders 1..n of the STE (one-sided, ``2 |c_h|``; zero above
         the sampling's Nyquist limit)."""
-        c = np.fft.rfft(self.ste) / self.ste.size
+        c = dft(self.ste)
         idx = self.cycles * np.arange(1, n + 1)
         out = np.zeros(n)
         ok = idx < (self.ste.size + 1) // 2
@@ -197,18 +198,6 @@ def contact_ratios(mesh: TimeVaryingMesh) -> dict:
     return {"transverse": mesh.contact_ratio, "overlap": 0.0, "total": mesh.contact_ratio}
 
 
-def pitch_point_row(mesh: TimeVaryingMesh, centres, bodies, angles=(0.0, 0.0)) -> np.ndarray:
-    """Row (n1 + n2,) of the relative displacement along ``p`` at the pitch point (mid contact):
-    the transmission error as a displacement along the line of action."""
-    i, j = mesh.gears
-    pt = mesh.pitch_row_point()[None, :]
-    from gearsim.elements.mesh.time_varying import rotated_shapes
-    u1, u2 = np.ascontiguousarray(pt - centres[i]), np.ascontiguousarray(pt - centres[j])
-    S1 = rotated_shapes(bodies[i], u1, np.array([angles[0]], dtype=float))
-    S2 = rotated_shapes(bodies[j], u2, np.array([angles[1]], dtype=float))
-    return mesh_rows_kernel(u1, u2, np.ascontiguousarray(mesh.normal[None, :]), S1, S2)[0]
-
-
 def solve_unilateral(K, F, G, w, e, x0=None, tol: float = 1e-10, max_iter: int = 100):
     """Minimise ``1/2 x^T K x - F^T x + 1/2 sum_q w_q max(g_q x - e_q, 0)^2``.
 
@@ -227,12 +216,12 @@ def solve_unilateral(K, F, G, w, e, x0=None, tol: float = 1e-10, max_iter: int =
     n = K.shape[0]
     x = np.zeros(n) if x0 is None else np.array(x0, dtype=float)
 
-    def energy(y):
-        d = np.maximum(G @ y - e, 0.0)
+    def energy(y):   # unilateral contact: the dead-zone law with no back side
+        d = dead_zone(G @ y - e, np.inf)
         return 0.5 * y @ (K @ y) - F @ y + 0.5 * np.sum(w * d * d)
 
     def residual(y):
-        return K @ y - F + G.T @ (w * np.maximum(G @ y - e, 0.0))
+        return K @ y - F + G.T @ (w * dead_zone(G @ y - e, np.inf))
 
     for it in range(1, max_iter + 1):
         # first step from scratch: every slice in contact (the linear solution)

@@ -54,8 +54,8 @@ from gearsim.errors import CaseError
 from gearsim.elements.mesh.excitation import MeshExcitation, transmission_error_force
 from gearsim.elements.mesh.mesh_kernels import scatter_add_kernel
 from gearsim.elements.mesh.tv_mesh_kernels import sampled_gram_kernel
-from gearsim.analyses.static_te import pitch_point_row
-from gearsim.elements.mesh.time_varying import SliceSet, TimeVaryingMesh, rotated_shapes, slice_rows
+from gearsim.elements.mesh.time_varying import (SliceSet, TimeVaryingMesh, pitch_point_row,
+                                               rotated_shapes, slice_rows)
 from solvers.nonlinear import DeadZoneSprings
 from solvers.periodic import PeriodicSystem
 from solvers.reduction import mean_modes, modal_damping_matrix

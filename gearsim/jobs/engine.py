@@ -28,7 +28,6 @@ import datetime as _dt
 import json
 import os
 import shutil
-import sys
 from dataclasses import dataclass, field
 
 from gearsim.errors import CaseError

@@ -12,7 +12,6 @@ on plot axes and in printed summaries.
 from __future__ import annotations
 
 import html
-import json
 
 #: Registry ``kind -> class`` for :func:`gearsim.open_result`.
 RESULT_KINDS: dict = {}

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 
 import gearsim
-from gearsim.analyses.check import summarise  # noqa: F401  (report.py still imports it here)
 
 
 def add_parser(sub):

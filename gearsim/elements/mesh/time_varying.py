@@ -451,6 +451,17 @@ def rotated_shapes(body, u_global: np.ndarray, angles: np.ndarray) -> np.ndarray
     return np.ascontiguousarray(S)
 
 
+def pitch_point_row(mesh: TimeVaryingMesh, centres, bodies, angles=(0.0, 0.0)) -> np.ndarray:
+    """Row (n1 + n2,) of the relative displacement along ``p`` at the pitch point (mid contact):
+    the transmission error as a displacement along the line of action."""
+    i, j = mesh.gears
+    pt = mesh.pitch_row_point()[None, :]
+    u1, u2 = np.ascontiguousarray(pt - centres[i]), np.ascontiguousarray(pt - centres[j])
+    S1 = rotated_shapes(bodies[i], u1, np.array([angles[0]], dtype=float))
+    S2 = rotated_shapes(bodies[j], u2, np.array([angles[1]], dtype=float))
+    return mesh_rows_kernel(u1, u2, np.ascontiguousarray(mesh.normal[None, :]), S1, S2)[0]
+
+
 def slice_rows(mesh: TimeVaryingMesh, sl: SliceSet, centres, bodies, angles) -> np.ndarray:
     """Deflection rows ``g_q`` (nq, n1 + n2) of the slices (eqs. 14, 18).
 
