@@ -310,3 +310,29 @@ def test_cli_json_results_file_and_bad_speed(tmp_path, capsys):
     with pytest.raises(SystemExit) as info:
         main(["dte", SPUR, "--backend", "euler"])
     assert info.value.code == 2
+
+
+def test_shooting_agrees_with_transient_and_harmonic_balance():
+    """Issue 12: the periodic steady state by shooting (one linear solve with the monodromy
+    matrix, the default for the LTV model) against two independent routes on the shipped spur
+    pair at 3000 rpm, 2 % damping: the transient (CVODE, rtol 1e-10, section tolerance 1e-9:
+    the section error is then ~1e-9 of the state, well under the target) and harmonic balance
+    with 40 harmonics (the spectrum of the stepwise stiffness falls below 1e-8 of the
+    fundamental there). Target 1e-6: of the DTE peak-to-peak for the traces, of the
+    fundamental for the mesh-order amplitudes. The orbit's Floquet multipliers come with it
+    (stable: max |mu| < 1)."""
+    model = gearsim.load(SPUR).with_damping(0.02)
+    shoot = model.dte("3000 rpm", "150 N*m", progress=False)
+    trans = model.dte("3000 rpm", "150 N*m", method="transient", rtol=1e-10, tol=1e-9,
+                      progress=False)
+    assert shoot.method == "shooting" and trans.method == "transient"
+    assert shoot.n_periods < 5 < trans.n_periods
+    assert 0.5 < shoot.max_multiplier < 1.0 and np.isnan(trans.max_multiplier)
+    ptp = np.ptp(trans.dte["mesh1"])
+    assert np.abs(shoot.dte["mesh1"] - trans.dte["mesh1"]).max() <= 1e-6 * ptp
+    hb = model.hb_sweep([shoot.speed], torque="150 N*m", harmonics=40, stability="none",
+                        harmonic_check=False, orders=10, progress=False).to_dataset()
+    amp_hb = hb["order_amplitude"].sel(mesh="mesh1").values[0]
+    amp = shoot.order_amplitudes("mesh1", 10)
+    assert np.abs(amp - amp_hb).max() <= 1e-6 * amp[0]
+    assert np.abs(trans.order_amplitudes("mesh1", 10) - amp_hb).max() <= 1e-6 * amp[0]
