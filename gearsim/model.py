@@ -34,10 +34,9 @@ from __future__ import annotations
 import functools
 import importlib
 import os
-import tomllib
 
 from gearsim.case.fields import set_fields
-from gearsim.case.loader import load_case_dict
+from gearsim.case.loader import load_case_dict, parse_case_text, read_case_text
 from gearsim.errors import CaseError
 
 
@@ -63,25 +62,11 @@ def load(source) -> "Model":
         text = os.fspath(source)
         if isinstance(source, str) and ("\n" in text or "=" in text or "[" in text) \
                 and not os.path.isfile(text):
-            return Model(_parse_toml(text, None), path=None, text=text)
-        path = text
-        try:
-            with open(path, "rb") as fh:
-                raw = fh.read().decode("utf-8")
-        except FileNotFoundError:
-            raise CaseError(f"case file {path} does not exist") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise CaseError(f"case file {path} cannot be read: {exc}") from None
-        return Model(_parse_toml(raw, path), path=path, text=raw)
+            return Model(parse_case_text(text, None), path=None, text=text)
+        raw = read_case_text(text)
+        return Model(parse_case_text(raw, text), path=text, text=raw)
     raise CaseError(f"gearsim.load: expected a path, TOML text or a dict, got "
                     f"{type(source).__name__}")
-
-
-def _parse_toml(text: str, path):
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError(f"not valid TOML: {exc}", path) from None
 
 
 class _Analysis:

@@ -32,23 +32,31 @@ def load_case(path: str | os.PathLike) -> Case:
         With one line per problem found.
     """
     path = os.fspath(path)
+    return loads_case(read_case_text(path), source=path)
+
+
+def read_case_text(path: str) -> str:
+    """The text of a case file, or a one-line :class:`CaseError` saying why it can't be read."""
     try:
         with open(path, "rb") as fh:
-            text = fh.read().decode("utf-8")
+            return fh.read().decode("utf-8")
     except FileNotFoundError:
         raise CaseError(f"case file {path} does not exist") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise CaseError(f"case file {path} cannot be read: {exc}") from None
-    return loads_case(text, source=path)
+
+
+def parse_case_text(text: str, source: str | None = None) -> dict:
+    """The tables of a case's TOML text, or a one-line :class:`CaseError`."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(f"not valid TOML: {exc}", source) from None
 
 
 def loads_case(text: str, source: str | None = None) -> Case:
     """Validate a case given as TOML text. ``source`` names the file (for relative paths)."""
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError(f"not valid TOML: {exc}", source) from None
-    return load_case_dict(data, source)
+    return load_case_dict(parse_case_text(text, source), source)
 
 
 def load_case_dict(data: dict, source: str | None = None) -> Case:

@@ -184,7 +184,7 @@ def run_sweep(func, space, out: str, *, executor="serial", workers: int | None =
     if resume and overwrite:
         raise CaseError("resume=True and overwrite=True exclude each other: pick one")
     if overwrite:
-        _remove_previous(out, store)
+        remove_previous(out, store)
 
     records, finished = _previous(out, store, definition, space, resume, retry_failed)
     if finished is not None:
@@ -313,7 +313,9 @@ def _lock(store: PartStore):
                         f"stop it first") from None
 
 
-def _remove_previous(out: str, store: PartStore) -> None:
+def remove_previous(out: str, store: PartStore) -> None:
+    """What ``overwrite=True`` removes: the result file ``out`` and the parts folder of
+    ``store`` (refused if the folder does not look like a gearsim checkpoint)."""
     if store.exists():
         if store.read_definition() is None and store.stored_indices():
             raise CaseError(f"overwrite=True: {store.folder} does not look like a gearsim sweep "

@@ -30,7 +30,7 @@ from gearsim.analyses.hb_sweep.solve import bifurcation_flags, ltv_sweep, nltv_b
 from gearsim.analyses.hb_sweep.store import point_record, stored_points
 from gearsim.case.units import as_si, as_si_range
 from gearsim.errors import CaseError
-from gearsim.jobs.engine import SweepInterrupted, definition_hash, parts_folder
+from gearsim.jobs.engine import SweepInterrupted, definition_hash, parts_folder, remove_previous
 from gearsim.jobs.point import short_hash
 from gearsim.jobs.progress import progress_bar
 from gearsim.jobs.store import PartStore
@@ -253,13 +253,7 @@ def _previous(out, store, definition, dhash, resume, overwrite):
     """Check what is stored at ``out``: a finished result to return on ``resume``, None to go
     on (the parts folder is then this sweep's or absent)."""
     if overwrite:
-        if store.exists():
-            if store.read_definition() is None and store.stored_indices():
-                raise CaseError(f"overwrite: {store.folder} does not look like a gearsim sweep "
-                                f"checkpoint (no sweep.json); remove it yourself")
-            shutil.rmtree(store.folder)
-        if os.path.exists(out):
-            os.remove(out)
+        remove_previous(out, store)
         return None
     if store.exists() and store.stored_indices():
         if not resume:
