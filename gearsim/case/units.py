@@ -299,7 +299,7 @@ def as_si_range(value, kind: str, name: str, *, n_default: int | None = None,
     if isinstance(value, str):
         parts = split_range(value, f"{name} = {value!r}", n_default=n_default)
         unit = parts.unit or default_unit
-        si = [as_si(f"{x!r} {unit}" if unit else x, kind, name, positive=positive)
+        si = [as_si(f"{_short(x)} {unit}" if unit else x, kind, name, positive=positive)
               for x in parts.numbers]
         if parts.spaced:
             return np.linspace(si[0], si[1], parts.count)
@@ -311,3 +311,8 @@ def as_si_range(value, kind: str, name: str, *, n_default: int | None = None,
     if not seq:
         raise CaseError(f"{name}: an empty range; {_RANGE_HINT}")
     return np.asarray([as_si(v, kind, name, positive=positive) for v in seq], dtype=float)
+
+
+def _short(x: float) -> str:
+    """``x`` as the shortest text that reads back exactly (``0``, ``2000``, ``0.5``)."""
+    return np.format_float_positional(float(x), trim="-")

@@ -10,6 +10,7 @@ import sys
 import numpy as np
 
 import gearsim
+from gearsim.cli import translate
 from gearsim.errors import CaseError
 
 MAX_VARY = 2
@@ -78,7 +79,7 @@ def run(args) -> int:
             overwrite=args.overwrite, retry_failed=args.retry_failed, executor=args.executor,
             workers=args.workers, scheduler=args.scheduler, keep_parts=args.keep_parts)
     except SweepInterrupted as exc:
-        print(f"gearsim study: {exc}", file=sys.stderr)
+        print(f"gearsim study: {translate(str(exc))}", file=sys.stderr)
         return 130
     except CaseError as exc:   # the API's argument names as this command's options
         raise CaseError([_flags(p) for p in exc.problems], exc.source) from None
