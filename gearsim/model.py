@@ -34,10 +34,9 @@ from __future__ import annotations
 import functools
 import importlib
 import os
-import tomllib
 
 from gearsim.case.fields import set_fields
-from gearsim.case.loader import load_case_dict
+from gearsim.case.loader import load_case_dict, parse_toml
 from gearsim.errors import CaseError
 
 
@@ -78,10 +77,7 @@ def load(source) -> "Model":
 
 
 def _parse_toml(text: str, path):
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError(f"not valid TOML: {exc}", path) from None
+    return parse_toml(text, path)
 
 
 class _Analysis:

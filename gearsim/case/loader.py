@@ -42,13 +42,49 @@ def load_case(path: str | os.PathLike) -> Case:
     return loads_case(text, source=path)
 
 
-def loads_case(text: str, source: str | None = None) -> Case:
-    """Validate a case given as TOML text. ``source`` names the file (for relative paths)."""
+#: Deepest nesting of tables and arrays a case may have (the schema needs 4).
+MAX_NESTING = 32
+
+
+def parse_toml(text: str, source: str | None = None) -> dict:
+    """The dict of a TOML text; every failure (syntax, nesting too deep for the parser) is a
+    one-line :class:`CaseError`."""
+    if not isinstance(text, str):
+        raise CaseError(f"a case text must be a string, got {type(text).__name__}", source)
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CaseError(f"not valid TOML: {exc}", source) from None
-    return load_case_dict(data, source)
+    except RecursionError:
+        raise CaseError(f"not a case: tables or arrays nested deeper than the TOML reader "
+                        f"can follow (a case nests at most {MAX_NESTING} levels)",
+                        source) from None
+
+
+def nesting_depth(data, limit: int = MAX_NESTING) -> int:
+    """Depth of nested dicts / lists in ``data`` (counted without recursion; stops past
+    ``limit``)."""
+    deepest = 0
+    stack = [(data, 0)]
+    while stack:
+        value, depth = stack.pop()
+        if isinstance(value, dict):
+            children = value.values()
+        elif isinstance(value, (list, tuple)):
+            children = value
+        else:
+            continue
+        depth += 1
+        deepest = max(deepest, depth)
+        if deepest > limit:
+            return deepest
+        stack.extend((v, depth) for v in children)
+    return deepest
+
+
+def loads_case(text: str, source: str | None = None) -> Case:
+    """Validate a case given as TOML text. ``source`` names the file (for relative paths)."""
+    return load_case_dict(parse_toml(text, source), source)
 
 
 def load_case_dict(data: dict, source: str | None = None) -> Case:
@@ -56,6 +92,9 @@ def load_case_dict(data: dict, source: str | None = None) -> Case:
     relative paths are taken from; default the working folder)."""
     if not isinstance(data, dict):
         raise CaseError(f"a case is a table (dict), got {type(data).__name__}")
+    if nesting_depth(data) > MAX_NESTING:
+        raise CaseError(f"tables or arrays are nested deeper than {MAX_NESTING} levels; a case "
+                        f"nests at most a few (see docs/case_format.md)", source)
     problems: list[str] = []
     case = _read_case(Section(data, "", problems), source, problems)
     if problems:

@@ -9,18 +9,23 @@ from __future__ import annotations
 import math
 from typing import Any, Iterable
 
-from gearsim.case.units import KINDS, to_si
+from gearsim.case.units import KINDS, SHOW_CHARS, clip, to_si
 
 
 def show(value: Any) -> str:
-    """Render a raw TOML value for a message."""
+    """Render a raw TOML value for a message (long values cut, see
+    :func:`gearsim.case.units.clip`)."""
     if isinstance(value, str):
+        if len(value) > SHOW_CHARS:
+            return clip(value)
         return value if value.strip() else repr(value)
     if isinstance(value, dict):
         return "{...}"
     if isinstance(value, list):
-        return "[...]" if len(value) > 4 else repr(value)
-    return repr(value)
+        if len(value) > 4 or any(isinstance(v, (list, dict)) for v in value):
+            return "[...]"
+        return clip(value)
+    return clip(value)
 
 
 class Section:

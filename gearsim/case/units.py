@@ -40,6 +40,59 @@ KINDS = {
 
 _NUM_UNIT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z].*)?$")
 
+#: Longest quantity text read (characters); longer texts are refused before pint sees them.
+MAX_QUANTITY_CHARS = 200
+#: Largest power written in a unit (``m^3``, ``s**-2``); pint evaluates powers exactly, so
+#: ``9**9**9`` would never finish.
+MAX_UNIT_POWER = 12
+#: Deepest nesting of parentheses in a quantity text.
+MAX_PAREN_DEPTH = 4
+#: Most characters of a value repeated in a message.
+SHOW_CHARS = 60
+
+_POWER = re.compile(r"(\*\*|\^)\s*([-+]?)\s*(\(?)\s*([0-9.]*)")
+
+
+def clip(value, limit: int = SHOW_CHARS) -> str:
+    """``repr(value)`` cut to ``limit`` characters (with its length) for one-line messages."""
+    try:
+        text = repr(value)
+    except Exception:   # e.g. a deeply nested list
+        text = f"<{type(value).__name__}>"
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}... ({len(text)} characters)"
+
+
+def _screen(text: str) -> str | None:
+    """Why ``text`` is refused before pint evaluates it (None: it may be read)."""
+    if len(text) > MAX_QUANTITY_CHARS:
+        return f"longer than {MAX_QUANTITY_CHARS} characters"
+    depth = deepest = 0
+    for ch in text:
+        if ch == "(":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch == ")":
+            depth -= 1
+    if deepest > MAX_PAREN_DEPTH:
+        return f"parentheses nested deeper than {MAX_PAREN_DEPTH}"
+    powers = list(_POWER.finditer(text))
+    for i, m in enumerate(powers):
+        digits = m.group(4)
+        if m.group(3) or not digits:
+            return "a power must be a plain number (e.g. m^2, s**-1)"
+        try:
+            exponent = float(digits)
+        except ValueError:
+            return f"cannot read the power {digits!r}"
+        if abs(exponent) > MAX_UNIT_POWER:
+            return f"a power above {MAX_UNIT_POWER} (here {digits})"
+        rest = text[m.end():]
+        if re.match(r"\s*(\*\*|\^)", rest):
+            return "powers of powers are not read"
+    return None
+
 
 def parse_quantity(value) -> pint.Quantity:
     """Parse a string like ``"89.4 mm"`` (or a bare number) into a pint quantity."""
@@ -52,13 +105,34 @@ def parse_quantity(value) -> pint.Quantity:
     text = value.strip()
     if not text:
         raise ValueError("empty string")
+    why = _screen(text)
+    if why is not None:
+        raise ValueError(f"cannot read a quantity from {clip(value)} ({why}); write a number "
+                         f"and a unit, e.g. \"89.4 mm\"")
     m = _NUM_UNIT.match(text)
     try:
         if m and m.group(2):
-            return ureg.Quantity(float(m.group(1)), m.group(2).strip())
-        return ureg.Quantity(text)
+            q = ureg.Quantity(float(m.group(1)), m.group(2).strip())
+        else:
+            q = ureg.Quantity(text)
+        if not isinstance(q, pint.Quantity):
+            raise TypeError("not a quantity")
+        float(q.magnitude)      # an int too large for a float, a complex, an array ...
+        return q
     except Exception as exc:  # pint raises many kinds; report one line
-        raise ValueError(f"cannot read a quantity from {value!r} ({type(exc).__name__})") from None
+        raise ValueError(f"cannot read a quantity from {clip(value)} ({_why(exc)}); write a "
+                         f"number and a unit, e.g. \"89.4 mm\"") from None
+
+
+def _why(exc: Exception) -> str:
+    """A short reason for a failed parse."""
+    if isinstance(exc, OverflowError):
+        return "the number is too large"
+    if isinstance(exc, pint.DimensionalityError):
+        return "it adds or compares different units"
+    if isinstance(exc, pint.UndefinedUnitError):
+        return f"unknown unit {clip(str(getattr(exc, 'unit_names', '') or exc), 30)}"
+    return f"not one number with a unit: {type(exc).__name__}"
 
 
 def to_si(value, kind: str) -> float:
@@ -82,7 +156,10 @@ def to_si(value, kind: str) -> float:
         q = parse_quantity(value)
         if not q.dimensionless:
             raise ValueError("expected a plain number")
-        out = float(q.to("").magnitude)
+        try:
+            out = float(q.to("").magnitude)
+        except (OverflowError, ArithmeticError, TypeError, ValueError):
+            raise ValueError("cannot be converted to a plain number (too large?)") from None
     else:
         unit, example = KINDS[kind]
         if isinstance(value, (int, float)) and not isinstance(value, bool) and kind != "angle":
@@ -96,6 +173,9 @@ def to_si(value, kind: str) -> float:
             except pint.DimensionalityError:
                 raise ValueError(f"has the wrong unit for a {kind.replace('_', ' ')} "
                                  f"(e.g. \"{example}\")") from None
+            except (OverflowError, ArithmeticError, TypeError, ValueError):
+                raise ValueError(f"cannot be converted to {unit} (too large, or not a "
+                                 f"number)") from None
     if not math.isfinite(out):
         raise ValueError("must be finite")
     return out
@@ -146,16 +226,16 @@ def as_si(value, kind: str, name: str, *, positive: bool = False, nonnegative: b
         else:
             out = to_si(value, kind)
     except pint.DimensionalityError:
-        raise CaseError(f"{name} = {value}: has the wrong unit for a {kind.replace('_', ' ')} "
-                        f"(e.g. \"{KINDS[kind][1]}\")") from None
-    except ValueError as exc:
-        raise CaseError(f"{name} = {value!r} {exc}") from None
+        raise CaseError(f"{name} = {clip(value)}: has the wrong unit for a "
+                        f"{kind.replace('_', ' ')} (e.g. \"{KINDS[kind][1]}\")") from None
+    except (ValueError, OverflowError, ArithmeticError, TypeError) as exc:
+        raise CaseError(f"{name} = {clip(value)} {exc}") from None
     if not math.isfinite(out):
-        raise CaseError(f"{name} = {value!r}: must be finite")
+        raise CaseError(f"{name} = {clip(value)}: must be finite")
     if positive and not out > 0:
-        raise CaseError(f"{name} = {value!r}: must be positive")
+        raise CaseError(f"{name} = {clip(value)}: must be positive")
     if nonnegative and not out >= 0:
-        raise CaseError(f"{name} = {value!r}: must be >= 0")
+        raise CaseError(f"{name} = {clip(value)}: must be >= 0")
     return out
 
 
