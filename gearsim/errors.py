@@ -23,3 +23,9 @@ class CaseError(ValueError):
             msg = head + f"{len(self.problems)} problems:\n" + "\n".join(
                 "  " + p for p in self.problems)
         super().__init__(msg)
+
+
+class GearsimWarning(UserWarning):
+    """A value that is possible but unusual (a very large tooth count, a pitch-line velocity
+    above what gears run at, a free-floating gear, an incomplete plate basis ...). The CLI
+    prints each as one line ``gearsim COMMAND: warning: ...``."""

@@ -33,6 +33,7 @@ import numpy as np
 
 from gearsim.assembly.reduction import GearSystem, gear_system, has_damping
 from gearsim.case.units import as_si
+from gearsim.case.limits import as_count, as_speed, as_torque
 from gearsim.errors import CaseError
 from gearsim.jobs.progress import progress_bar
 from gearsim.results.base import Result, new_axes
@@ -426,8 +427,7 @@ def _backend_options(backend, options, steps_per_period, n=0):
 def check_model_options(samples, rtol) -> None:
     """The options shared by :func:`dte` and the run-up: ``samples`` (of ``K``, ``F`` per
     fastest mesh cycle) and ``rtol`` (adaptive integrators)."""
-    if not (isinstance(samples, (int, np.integer)) and samples >= 4):
-        raise CaseError(f"samples = {samples!r}: an integer >= 4")
+    as_count(samples, "samples", 4)
     if not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and 1e-14 <= rtol < 1e-2):
         raise CaseError(f"rtol = {rtol!r}: must be in [1e-14, 1e-2)")
 
@@ -505,8 +505,8 @@ def dte(model, speed=None, torque=None, *, damping=None, nonlinear: bool = False
         Integration failed or no steady state (speed, time, step, why, what to try).
     """
     model = model.with_damping(damping)
-    speed = as_si(speed, "speed", "speed", positive=True)
-    torque = as_si(torque, "torque", "torque")
+    speed = as_speed(speed)
+    torque = as_torque(torque)
     if speed is None and model.case.operating.speed is None:
         raise CaseError("speed: not given and the case has no [operating] speed")
     return dte_of_lti(model.lti, speed, torque, nonlinear=nonlinear,
@@ -542,8 +542,9 @@ def solve_dte(gs: GearSystem, *, backend: str = "auto", harmonics: int = 10,
     from solvers.ode.trajectory import IntegrationFailed
     from solvers.steady_state import SteadyStateNotReached, steady_state
 
-    if not (isinstance(harmonics, (int, np.integer)) and harmonics >= 1):
-        raise CaseError(f"harmonics = {harmonics!r}: an integer >= 1")
+    harmonics = as_count(harmonics, "harmonics", 1)
+    max_periods = as_count(max_periods, "max_periods", 2)
+    as_count(output_samples, "output_samples", 1, optional=True)
     if tol is None:
         tol = 1e-6 if gs.nonlinear else 1e-7
     if not (math.isfinite(tol) and 0 < tol < 1):

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gearsim.case.units import as_si, as_si_range
+from gearsim.case.limits import as_count, as_torque, check_speed
 from gearsim.results.base import Result, new_axes
 
 RPM = 60.0 / (2.0 * np.pi)
@@ -245,7 +246,8 @@ def dte_sweep(model, speed, torque=None, *, progress=None, out=None, resume: boo
     from gearsim.analyses.dte import check_model_options
     model = model.with_damping(damping)
     speeds = as_si_range(speed, "speed", "speed", positive=True)
-    torque = as_si(torque, "torque", "torque")
+    check_speed(float(np.max(speeds)), "speed", speed)
+    torque = as_torque(torque)
     opts = dict(dte_options)
     for k in ("progress", "case_text"):
         opts.pop(k, None)
@@ -255,9 +257,7 @@ def dte_sweep(model, speed, torque=None, *, progress=None, out=None, resume: boo
     if opts.get("max_step") is not None:
         opts["max_step"] = as_si(opts["max_step"], "time", "max_step", positive=True)
     check_model_options(opts.get("samples", 32), opts.get("rtol", 1e-8))
-    if not (isinstance(harmonics, (int, np.integer)) and harmonics >= 1):
-        from gearsim.errors import CaseError
-        raise CaseError(f"harmonics = {harmonics!r}: an integer >= 1")
+    harmonics = as_count(harmonics, "harmonics", 1)
     point = DTEPoint(model.text, model.path and os.path.abspath(model.path), torque,
                      int(harmonics), tuple(sorted(opts.items())),
                      tuple(m.name for m in model.case.meshes))

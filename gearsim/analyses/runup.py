@@ -41,6 +41,7 @@ from gearsim.analyses.dte import (NO_DAMPING, RPM, DTEFailed, _backend_options,
                                   check_model_options, integration_failure)
 from gearsim.assembly.reduction import GearSystem, gear_system, has_damping
 from gearsim.case.units import as_si
+from gearsim.case.limits import as_count, as_speed, as_torque
 from gearsim.errors import CaseError
 from gearsim.jobs.engine import definition_hash, parts_folder
 from gearsim.jobs.point import short_hash
@@ -654,10 +655,14 @@ def runup(model, speed_from, speed_to, duration, torque=None, *, damping=None,
         Ctrl-C, with the partial result (the checkpoint keeps the last chunk).
     """
     model = model.with_damping(damping)
-    speed_from = as_si(speed_from, "speed", "speed_from", positive=True)
-    speed_to = as_si(speed_to, "speed", "speed_to", positive=True)
+    speed_from = as_speed(speed_from, "speed_from")
+    speed_to = as_speed(speed_to, "speed_to")
     duration = as_si(duration, "time", "duration", positive=True)
-    torque = as_si(torque, "torque", "torque")
+    torque = as_torque(torque)
+    orders = as_count(orders, "orders", 1)
+    block_periods = as_count(block_periods, "block_periods", 1)
+    chunks = as_count(chunks, "chunks", 1)
+    steps_per_period = as_count(steps_per_period, "steps_per_period", 8, optional=True)
     for name, v in (("speed_from", speed_from), ("speed_to", speed_to), ("duration", duration)):
         if v is None:
             raise CaseError(f"{name}: not given")

@@ -17,6 +17,7 @@ import numpy as np
 
 from gearsim.analyses.dte_grid import RPM, PointSweepResult, run_point_sweep
 from gearsim.case.units import as_si, as_si_range
+from gearsim.case.limits import as_speed, as_torque
 from gearsim.errors import CaseError
 from gearsim.results.base import new_axes
 
@@ -156,13 +157,14 @@ def runup_batch(model, speed_from, speed_to, duration, torques, *, damping=None,
     from gearsim.analyses.dte import check_model_options
     from gearsim.analyses.runup import _check_ramp
     model = model.with_damping(damping)
-    f = as_si(speed_from, "speed", "speed_from", positive=True)
-    t = as_si(speed_to, "speed", "speed_to", positive=True)
+    f = as_speed(speed_from, "speed_from")
+    t = as_speed(speed_to, "speed_to")
     d = as_si(duration, "time", "duration", positive=True)
     if None in (f, t, d):
         raise CaseError("speed_from, speed_to and duration must be given")
     _check_ramp(f, t, d)
-    T = as_si_range(torques, "torque", "torques")
+    T = np.asarray([as_torque(v, "torques") for v in
+                    as_si_range(torques, "torque", "torques")], dtype=float)
     for k in ("chunks", "callback", "case_text"):
         if k in runup_options:
             raise CaseError(f"{k}: not an option of a batch of run-ups")

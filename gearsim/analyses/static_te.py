@@ -28,7 +28,7 @@ import numpy as np
 import scipy.linalg
 
 from gearsim.case.spec import Case
-from gearsim.case.units import as_si
+from gearsim.case.limits import as_count, as_torque
 from gearsim.results.base import Result, new_axes
 from gearsim.errors import CaseError
 from gearsim.elements.mesh.excitation import MeshExcitation
@@ -79,6 +79,7 @@ class StaticTEResult(Result):
     def harmonics(self, n: int = 5) -> np.ndarray:
         """Amplitudes [m] of mesh orders 1..n of the STE (one-sided, ``2 |c_h|``; zero above
         the sampling's Nyquist limit)."""
+        n = as_count(n, "harmonics", 1)
         c = dft(self.ste)
         idx = self.cycles * np.arange(1, n + 1)
         out = np.zeros(n)
@@ -369,6 +370,9 @@ def static_te(model, torque=None, *, mesh=0, samples: int = 64, slices: int | No
         ``ste``, ``mesh_stiffness``, ``peak_to_peak``, ``harmonics(n)``, ``plot_te(ax)``,
         ``plot_stiffness(ax)``, ``to_dataset()``.
     """
-    torque = as_si(torque, "torque", "torque", positive=True)
+    torque = as_torque(torque)
+    samples = as_count(samples, "samples", 2)
+    slices = as_count(slices, "slices", 1, optional=True)
+    cycles = as_count(cycles, "cycles", 1)
     return loaded_static_te(model.lti, mesh, torque, samples=samples, slices=slices, dofs=dofs,
                             cycles=cycles)

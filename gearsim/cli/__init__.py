@@ -84,6 +84,7 @@ def command_flags(parser: argparse.ArgumentParser) -> dict:
         if not longs or longs[0] in ("--help", "--version"):
             continue
         out[action.dest] = longs[0]
+        out.setdefault(f"n_{action.dest}", longs[0])     # modal(n_modes=) is --modes
         out[longs[0][2:].replace("-", "_")] = longs[0]
     return out
 
@@ -101,9 +102,52 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_NEGATIVE = re.compile(r"^-\.?\d")
+
+
+def join_negative_values(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
+    """``--torque -150Nm`` as ``--torque=-150Nm``: argparse takes a token starting with ``-``
+    for an option unless it is a plain number, so a negative quantity after an option that
+    takes a value is joined to it (options of the command named in ``argv``)."""
+    argv = list(argv)
+    if not argv:
+        return argv
+    sub = None
+    for tok in argv:
+        if not tok.startswith("-"):
+            sub = _subparser(parser, tok)
+            break
+    takes_value = set()
+    for p in (parser, sub) if sub is not None else (parser,):
+        for action in p._actions:
+            if action.nargs != 0:
+                takes_value.update(o for o in action.option_strings if o.startswith("-"))
+    out, i = [], 0
+    while i < len(argv):
+        tok = argv[i]
+        if (tok in takes_value and i + 1 < len(argv) and _NEGATIVE.match(argv[i + 1])):
+            out.append(f"{tok}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
+def _show_warning(command: str):
+    """Print each :class:`gearsim.errors.GearsimWarning` as one line on stderr."""
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = " ".join(str(message).split())
+        print(f"gearsim {command}: warning: {text}", file=sys.stderr)
+    return show
+
+
 def main(argv: list[str] | None = None) -> int:
+    import warnings
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = parser.parse_args(join_negative_values(parser, argv))
+    warnings.showwarning = _show_warning(args.command)
     try:
         return int(args.func(args) or 0)
     except CaseError as exc:

@@ -48,6 +48,8 @@ from typing import Optional
 
 import numpy as np
 
+from gearsim.case.limits import as_count
+from gearsim.case.units import clip
 from gearsim.errors import CaseError
 from solvers.errors import SolverError
 from solvers.nonlinear import DeadZoneSprings
@@ -127,7 +129,17 @@ class SweepSettings:
 
         def need(name, value, ok, allowed):
             if not ok:
-                bad.append(f"{name} = {value!r}: {allowed}")
+                bad.append(f"{name} = {clip(value)}: {allowed}")
+        for name, lo in (("harmonics", 1), ("modes", 1), ("samples", 4), ("stability_modes", 1),
+                         ("stability_harmonics", 1), ("orders", 1), ("slices", 1),
+                         ("n_time", 4), ("check_raise", 0)):
+            value = getattr(self, name)
+            if value is None or not _is_int(value) or value < lo:
+                continue          # the checks below say what is allowed
+            try:
+                as_count(value, name, lo)
+            except CaseError as exc:
+                bad.extend(exc.problems)
 
         need("harmonics", self.harmonics, _is_int(self.harmonics) and self.harmonics >= 1,
              "must be a whole number >= 1")

@@ -28,7 +28,8 @@ from gearsim.analyses.hb_sweep.model import SweepSettings, build_speed_model
 from gearsim.analyses.hb_sweep.output import HBSweepResult, build_dataset
 from gearsim.analyses.hb_sweep.solve import bifurcation_flags, ltv_sweep, nltv_branch
 from gearsim.analyses.hb_sweep.store import point_record, stored_points
-from gearsim.case.units import as_si, as_si_range
+from gearsim.case.units import as_si_range
+from gearsim.case.limits import check_memory, check_speed, as_torque
 from gearsim.errors import CaseError
 from gearsim.jobs.engine import SweepInterrupted, definition_hash, parts_folder
 from gearsim.jobs.point import short_hash
@@ -146,6 +147,7 @@ def hb_sweep(model, speed, *, torque=None, harmonics=20, damping=None, nonlinear
 
     with single_blas_thread():      # the modes do not depend on earlier BLAS thread settings
         sm = build_speed_model(model.case, settings)
+    check_hb_memory(sm, settings)
     points = list(stored)
     if nonlinear:
         gen = nltv_branch(sm, speeds[0], speeds[-1], len(speeds),
@@ -195,6 +197,22 @@ def hb_sweep(model, speed, *, torque=None, harmonics=20, damping=None, nonlinear
     return res
 
 
+def check_hb_memory(sm, settings: SweepSettings) -> None:
+    """Refuse a sweep whose dense harmonic-balance matrices would not fit in memory
+    (:func:`gearsim.case.limits.check_memory`): ``(2 H_b + 1) m`` unknowns, ``H_b`` the
+    harmonics of the base frequency (mesh harmonics times mesh cycles per base period, raised
+    for the convergence check), ``m`` modes; 8 bytes per entry of the dense Jacobian, twice
+    (Jacobian and its factors)."""
+    cycles = max([1] + [int(round(v)) for v in sm.mesh_harmonics.values()])
+    H = max(settings.harmonics, settings.raised_harmonics) * cycles
+    m = int(sm.system.n)
+    n = (2 * H + 1) * m
+    hs = (2 * settings.stability_harmonics * cycles + 1) * min(m, settings.stability_modes)
+    need = 16.0 * max(n, 2 * hs) ** 2
+    check_memory(need, f"the harmonic balance with harmonics = {settings.harmonics} on {m} "
+                       f"modes ({n} unknowns)", "harmonics or modes")
+
+
 def _after_point(point) -> None:
     """Called after every point is stored (a hook for tests: raising ``KeyboardInterrupt``
     here stops the sweep like Ctrl-C)."""
@@ -202,7 +220,7 @@ def _after_point(point) -> None:
 
 def _settings(*, torque, harmonic_check, **kw) -> SweepSettings:
     """The validated :class:`SweepSettings` of the arguments (one line per bad argument)."""
-    t = None if torque is None else as_si(torque, "torque", "torque")
+    t = as_torque(torque)
     if not isinstance(harmonic_check, (bool, np.bool_)):
         raise CaseError(f"harmonic_check = {harmonic_check!r}: True or False")
     s = SweepSettings(torque=t, check_raise=None if harmonic_check else 0, **kw)
@@ -215,6 +233,7 @@ def _speeds(speed, direction) -> np.ndarray:
     if direction not in DIRECTIONS:
         raise CaseError(f"direction = {direction!r}: allowed 'up', 'down' or None")
     v = as_si_range(speed, "speed", "speed", n_default=N_DEFAULT, positive=True)
+    check_speed(float(np.max(v)), "speed", speed)
     if direction == "up":
         v = np.sort(v)
     elif direction == "down":

@@ -7,6 +7,7 @@ import os
 
 import gearsim
 from gearsim.cli.commands._figure import save, use_agg
+from gearsim.case.limits import as_count
 from gearsim.errors import CaseError
 
 
@@ -41,6 +42,7 @@ def run(args) -> int:
         use_agg()
     if args.slices is not None and args.slices < 1:
         raise CaseError(f"--slices = {args.slices} must be >= 1")
+    as_count(args.harmonics, "harmonics", 1)
     try:
         result = gearsim.load(args.case).static_te(
             args.torque, mesh=args.mesh if args.mesh is not None else 0, samples=args.samples,

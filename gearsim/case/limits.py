@@ -1,0 +1,166 @@
+"""Bounds of the size arguments and plausibility of the operating point: the one place every
+analysis checks them before work starts.
+
+* :func:`as_count` -- a whole-number argument (harmonics, samples, modes, points, slices,
+  orders ...) between a minimum and the maximum of :data:`MAX_COUNTS`;
+* :func:`check_memory` -- refuse work whose dense arrays would not fit
+  (:data:`MEMORY_LIMIT` bytes, ``GEARSIM_MEMORY_LIMIT`` in the environment overrides it);
+* :func:`as_torque`, :func:`as_speed` -- the input torque and speed of every analysis: one
+  rule for all (``docs/case_format.md``, "Plausibility bounds");
+* :func:`plausibility` -- warnings for values that are possible but unusual.
+
+The bounds are stated in ``docs/case_format.md``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+
+import numpy as np
+
+from gearsim.case.units import as_si, clip
+from gearsim.errors import CaseError, GearsimWarning
+
+#: Largest value of each size argument (by its name in the API).
+MAX_COUNTS = {
+    "harmonics": 200, "stability_harmonics": 100, "samples": 65536, "output_samples": 1 << 20,
+    "orders": 200, "modes": 5000, "n_modes": 5000, "stability_modes": 500, "points": 1_000_000,
+    "slices": 200, "n_time": 1 << 16, "max_periods": 1_000_000, "steps_per_period": 1 << 20,
+    "block_periods": 100_000, "chunks": 1_000_000, "n_track": 5000, "cycles": 1000,
+    "workers": 1024,
+}
+
+#: Bytes of dense arrays an analysis may ask for (default: half the memory, at most 16 GiB).
+def _default_memory() -> float:
+    env = os.environ.get("GEARSIM_MEMORY_LIMIT")
+    if env:
+        try:
+            return float(env)
+        except ValueError:
+            pass
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        total = 8 * 2**30
+    return float(min(0.5 * total, 16 * 2**30))
+
+
+MEMORY_LIMIT = _default_memory()
+
+#: Teeth of a gear: refused outside [MIN_TEETH, MAX_TEETH], a warning above WARN_TEETH.
+MIN_TEETH, MAX_TEETH, WARN_TEETH = 5, 10_000, 500
+#: Input speed: refused above (rad/s; 1e6 rpm).
+MAX_SPEED = 1e6 * 2 * math.pi / 60
+#: Pitch-line velocity above which a warning is given (m/s).
+WARN_PITCH_VELOCITY = 200.0
+#: Input torque: refused above (N m).
+MAX_TORQUE = 1e8
+#: Mesh load per face width above which a warning is given (N/m; 5000 N/mm).
+WARN_LOAD_PER_WIDTH = 5e6
+
+
+def as_count(value, name: str, minimum: int = 1, maximum: int | None = None, *,
+             optional: bool = False) -> int | None:
+    """A whole-number size argument.
+
+    Parameters
+    ----------
+    value : int
+    name : str
+        The argument's name (its bound defaults to ``MAX_COUNTS[name]``).
+    minimum, maximum : int
+    optional : bool
+        ``None`` is allowed (and returned).
+
+    Raises
+    ------
+    CaseError
+        ``"{name} = {value}: a whole number from {minimum} to {maximum}"``.
+    """
+    if value is None and optional:
+        return None
+    if maximum is None:
+        maximum = MAX_COUNTS.get(name)
+    allowed = (f"a whole number from {minimum} to {maximum}" if maximum is not None
+               else f"a whole number >= {minimum}")
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        if isinstance(value, (float, np.floating)) and float(value).is_integer():
+            value = int(value)
+        else:
+            raise CaseError(f"{name} = {clip(value)}: {allowed}"
+                            + (" (or None)" if optional else ""))
+    value = int(value)
+    if value < minimum or (maximum is not None and value > maximum):
+        raise CaseError(f"{name} = {value}: {allowed}" + (" (or None)" if optional else ""))
+    return value
+
+
+def _bytes(n: float) -> str:
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n / 1e3:.3g} kB"
+
+
+def check_memory(n_bytes: float, what: str, lower: str) -> None:
+    """Refuse work whose dense arrays need more than :data:`MEMORY_LIMIT` bytes.
+
+    Parameters
+    ----------
+    n_bytes : float
+        The estimate.
+    what : str
+        What it is, e.g. ``"harmonic balance with harmonics = 10000 on 40 modes"``.
+    lower : str
+        What to lower, e.g. ``"harmonics or modes"``.
+    """
+    if n_bytes > MEMORY_LIMIT:
+        raise CaseError(f"{what} needs about {_bytes(n_bytes)} of memory; the limit is "
+                        f"{_bytes(MEMORY_LIMIT)}: lower {lower}")
+
+
+def as_torque(value, name: str = "torque", *, default: float | None = None,
+              required: bool = False) -> float | None:
+    """The input torque of an analysis: positive and below :data:`MAX_TORQUE` (N m).
+
+    Every analysis that takes a torque (static TE, DTE, run-up, HB sweep, their grids) follows
+    this rule: the torque drives the gears in the direction the mesh's ``drive`` names, so it is
+    positive; an unloaded pair (zero torque) has no static deflection to vibrate about. ``None``
+    stays ``None`` (the case's ``[operating] torque`` is used) unless ``required``.
+    """
+    t = as_si(value, "torque", name)
+    if t is None:
+        t = default
+    if t is None:
+        if required:
+            raise CaseError(f"{name}: not given and the case has no [operating] torque; give "
+                            f"a positive torque, e.g. \"100 N*m\"")
+        return None
+    if not t > 0:
+        raise CaseError(f"{name} = {clip(value)}: must be positive (the driving torque, "
+                        f"e.g. \"100 N*m\"; the mesh's drive sets the direction)")
+    if t > MAX_TORQUE:
+        raise CaseError(f"{name} = {clip(value)}: above {MAX_TORQUE:g} N*m, more than any gear "
+                        f"carries")
+    return t
+
+
+def as_speed(value, name: str = "speed") -> float | None:
+    """An input speed: positive and below :data:`MAX_SPEED` (1e6 rpm). ``None`` stays."""
+    s = as_si(value, "speed", name, positive=True)
+    check_speed(s, name, value)
+    return s
+
+
+def check_speed(s: float | None, name: str, value=None) -> None:
+    """Refuse a speed [rad/s] above :data:`MAX_SPEED`."""
+    if s is not None and s > MAX_SPEED:
+        raise CaseError(f"{name} = {clip(s if value is None else value)}: above 1e6 rpm; no "
+                        f"gear turns that fast")
+
+
+def warn(message: str) -> None:
+    """Issue a :class:`GearsimWarning` (possible but unusual)."""
+    warnings.warn(message, GearsimWarning, stacklevel=3)
