@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gearsim.case.limits import warn_case
 from gearsim.case.units import format_si
 from gearsim.results.base import Result, new_axes
 
@@ -160,5 +161,6 @@ def check(model) -> CheckResult:
     """
     case = model.case
     op = case.operating
+    warn_case(case)
     return CheckResult(summarise(case, model.lti), op.speed, op.torque,
                        float(case.modal_damping_ratio or 0.0), _lti=model.lti)

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gearsim.case.limits import as_count, warn_case
 from gearsim.errors import CaseError
 from gearsim.results.base import Result, new_axes
 from solvers.eigen import undamped_modes
@@ -361,10 +362,10 @@ def modal(model, n_modes: int | None = None, *, rigid: bool = False) -> ModalRes
     >>> modes = gearsim.load("cases/paper/assembly_I.toml").modal(10)
     >>> modes.plot_mode_shape(3)
     """
-    if n_modes is not None and not (isinstance(n_modes, (int, np.integer)) and n_modes >= 1):
-        raise CaseError(f"n_modes = {n_modes!r}: a whole number >= 1 (or None for all)")
+    n_modes = as_count(n_modes, "n_modes", 1, optional=True)
     if rigid:
         model = model.rigid()
+    warn_case(model.case)
     result = run_modal(model.lti, None if n_modes is None else int(n_modes))
     result.case_toml = model.text
     result.case_path = os.path.abspath(model.path) if model.path else ""

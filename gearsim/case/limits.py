@@ -164,3 +164,57 @@ def check_speed(s: float | None, name: str, value=None) -> None:
 def warn(message: str) -> None:
     """Issue a :class:`GearsimWarning` (possible but unusual)."""
     warnings.warn(message, GearsimWarning, stacklevel=3)
+
+
+# ------------------------------------------------------------------ warnings of a case
+def case_warnings(case, speed: float | None = None, torque: float | None = None) -> list[str]:
+    """What is possible but unusual in a validated case (one line each): very many teeth, a
+    pitch-line velocity above :data:`WARN_PITCH_VELOCITY`, a mesh load per face width above
+    :data:`WARN_LOAD_PER_WIDTH`, a plate basis whose top circumferential harmonic lacks its
+    partner, a gear on no shaft (it floats free).
+
+    ``speed`` / ``torque`` [SI] default to the case's ``[operating]`` values.
+    """
+    out = []
+    speed = case.operating.speed if speed is None else speed
+    torque = case.operating.torque if torque is None else torque
+    on_shaft = {g for s in case.shafts for g in s.gears}
+    for g in case.gears:
+        if g.teeth is not None and g.teeth > WARN_TEETH:
+            out.append(f"gears[{g.name}].teeth = {g.teeth}: more than {WARN_TEETH} teeth is "
+                       f"unusual; check the value")
+        b = g.body
+        if b.model == "plate" and b.n_circumferential % 2 == 0:
+            top = b.n_circumferential // 2
+            out.append(f"gears[{g.name}].body.n_circumferential = {b.n_circumferential}: the "
+                       f"plate basis has sin {top}b without cos {top}b (eq. 20b order), so modes "
+                       f"with {top} or more nodal diameters are incomplete (and order "
+                       f"{top + 1} is missing); use {b.n_circumferential + 1} for a basis "
+                       f"complete in pairs")
+        if g.name not in on_shaft:
+            out.append(f"gears[{g.name}]: on no shaft, so it floats free (only its meshes hold "
+                       f"it; up to six rigid-body modes); add a [[shafts]] entry for it")
+    if case.gears:
+        name = case.operating.input_gear
+        g_in = next((g for g in case.gears if g.name == name), case.gears[0])
+        if speed is not None and g_in.pitch_radius:
+            v = abs(speed) * g_in.pitch_radius
+            if v > WARN_PITCH_VELOCITY:
+                out.append(f"speed = {speed * 60 / (2 * math.pi):.6g} rpm: pitch-line velocity "
+                           f"{v:.4g} m/s on {g_in.name}, above the {WARN_PITCH_VELOCITY:g} m/s "
+                           f"gears usually run at")
+        if torque is not None and g_in.pitch_radius and g_in.face_width:
+            w = abs(torque) / g_in.pitch_radius / g_in.face_width
+            if w > WARN_LOAD_PER_WIDTH:
+                out.append(f"torque = {torque:.6g} N*m: mesh load per face width {w / 1e3:.4g} "
+                           f"N/mm on {g_in.name}, above the {WARN_LOAD_PER_WIDTH / 1e3:g} N/mm "
+                           f"steel gears carry")
+    return out
+
+
+def warn_case(case, speed: float | None = None, torque: float | None = None) -> list[str]:
+    """Issue :func:`case_warnings` as :class:`GearsimWarning` (each once per call)."""
+    lines = case_warnings(case, speed, torque)
+    for line in lines:
+        warnings.warn(line, GearsimWarning, stacklevel=3)
+    return lines

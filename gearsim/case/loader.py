@@ -17,6 +17,7 @@ from gearsim.case.shafts import read_shaft
 from gearsim.case.spec import (Blank, BodySpec, Case, GearSpec, Hole, Material, OperatingPoint,
                                ReferenceTable, ToothModifications)
 from gearsim.errors import CaseError
+from gearsim.case.limits import MAX_SPEED, MAX_TEETH, MAX_TORQUE, MIN_TEETH
 from gearsim.case.units import format_si
 
 BODY_MODELS = ("rigid", "plate", "ring", "fe")
@@ -179,7 +180,8 @@ def _read_materials(sec: Section | None) -> dict:
 def _read_gear(sec: Section, materials: dict) -> GearSpec | None:
     n0 = len(sec.problems)
     name = sec.string("name")
-    teeth = sec.number("teeth", required=False, integer=True, minimum=5)
+    teeth = sec.number("teeth", required=False, integer=True, minimum=MIN_TEETH,
+                       maximum=MAX_TEETH)
     module = sec.quantity("module", "length", required=False, positive=True)
     pitch = sec.quantity("pitch_radius", "length", required=False, positive=True)
     alpha = sec.quantity("pressure_angle", "angle", required=False, default=math.radians(20.0),
@@ -202,7 +204,9 @@ def _read_gear(sec: Section, materials: dict) -> GearSpec | None:
     fillet = sec.number("root_fillet_coefficient", required=False, default=0.38, minimum=0.0,
                         maximum=0.6)
     tooth_phase = sec.quantity("tooth_phase", "angle", required=False, default=0.0)
-    mods = _read_modifications(sec.table("modifications"), teeth)
+    teeth_failed = sec.has("teeth") and teeth is None       # already reported
+    module_failed = sec.has("module") and module is None
+    mods = _read_modifications(sec.table("modifications"), teeth, teeth_failed)
     sec.finish()
     if beta is not None and teeth is not None and module is not None:
         derived = teeth * module / (2.0 * math.cos(beta))
@@ -212,7 +216,8 @@ def _read_gear(sec: Section, materials: dict) -> GearSpec | None:
             sec.problem(f"{sec.where('pitch_radius')} = {format_si(pitch, 'length')} disagrees "
                         f"with teeth*module/(2 cos helix) = {format_si(derived, 'length')}; give "
                         f"one or make them agree")
-    elif pitch is None and (teeth is None) != (module is None):
+    elif (pitch is None and (teeth is None) != (module is None) and not teeth_failed
+          and not module_failed):
         sec.problem(f"{sec.path}: give both teeth and module, or pitch_radius")
     if pitch is None and blank is not None and teeth is None and module is None:
         pitch = blank.outer_radius
@@ -224,7 +229,8 @@ def _read_gear(sec: Section, materials: dict) -> GearSpec | None:
                     modifications=mods)
 
 
-def _read_modifications(sec: Section | None, teeth: int | None) -> ToothModifications:
+def _read_modifications(sec: Section | None, teeth: int | None,
+                        teeth_failed: bool = False) -> ToothModifications:
     """``[gears.modifications]``: flank relief, crowning, pitch errors and runout."""
     if sec is None:
         return ToothModifications()
@@ -241,7 +247,9 @@ def _read_modifications(sec: Section | None, teeth: int | None) -> ToothModifica
         sub = Section({"e": v}, f"{sec.where('pitch_errors')}[{i}]", sec.problems)
         e = sub.quantity("e", "length")
         errors.append(0.0 if e is None else e)
-    if raw is not None and teeth is None:
+    if raw is not None and teeth is None and teeth_failed:
+        pass                       # the gear's teeth are reported as wrong already
+    elif raw is not None and teeth is None:
         sec.problem(f"{sec.where('pitch_errors')} needs the gear's teeth (one error per tooth)")
     elif raw is not None and len(raw) != teeth:
         sec.problem(f"{sec.where('pitch_errors')} has {len(raw)} entries: give one per tooth "
@@ -323,8 +331,16 @@ def _read_body(sec: Section | None) -> BodySpec:
 def _read_operating(sec: Section | None, gears: dict) -> OperatingPoint:
     if sec is None:
         return OperatingPoint()
-    speed = sec.quantity("speed", "speed", required=False)
-    torque = sec.quantity("torque", "torque", required=False)
+    speed = sec.quantity("speed", "speed", required=False, positive=True)
+    torque = sec.quantity("torque", "torque", required=False, positive=True)
+    if speed is not None and speed > MAX_SPEED:
+        sec.problem(f"{sec.where('speed')} = {show(sec.data['speed'])} is above 1e6 rpm; no "
+                    f"gear turns that fast")
+        speed = None
+    if torque is not None and torque > MAX_TORQUE:
+        sec.problem(f"{sec.where('torque')} = {show(sec.data['torque'])} is above "
+                    f"{MAX_TORQUE:g} N*m, more than any gear carries")
+        torque = None
     gear = sec.string("input_gear", required=False)
     if gear is not None and gear not in gears:  # noqa: SIM102
         sec.problem(f"{sec.where('input_gear')} = {gear} is not a gear; gears: {', '.join(gears)}")

@@ -7,6 +7,7 @@ import os
 from gearsim.case.reader import Section, show
 from gearsim.case.spec import MeshSpec
 from gearsim.errors import CaseError
+from gearsim.case.limits import MAX_TEETH, MIN_TEETH
 from gearsim.case.units import format_si
 
 MESH_MODELS = ("line", "involute")
@@ -44,13 +45,15 @@ def read_mesh(sec: Section, index: int, gears: dict, base_dir: str) -> MeshSpec 
         sec.problem(f"{sec.where('stiffness_model')} = {kmodel} needs model = involute (tooth "
                     f"geometry); a line mesh takes stiffness_per_length")
     gl = [gears[g] for g in pair if gears.get(g) is not None]
+    # a gear that failed to load (its problems are reported): skip what depends on it
+    failed = any(g in gears and gears[g] is None for g in pair)
     default_len = min(g.face_width for g in gl) if len(gl) == 2 else None
     for key in ("contact_length", "offset", "location", "teeth", "contact_ratio", "phase"):
         if involute and sec.has(key):
             sec.problem(f"{sec.where(key)}: set by the tooth geometry of an involute mesh; "
                         f"remove it (or use model = line)")
     contact = sec.quantity("contact_length", "length",
-                           required=default_len is None and not involute,
+                           required=default_len is None and not involute and not failed,
                            default=default_len, positive=True)
     offset = sec.quantity("offset", "length", required=False, default=0.0)
     location = sec.string("location", required=False, default="pitch_radius",
@@ -166,9 +169,9 @@ def _mesh_teeth(sec: Section) -> tuple[int, int] | None:
     raw = sec.list_of("teeth", required=False)
     if raw is None:
         return None
-    if len(raw) != 2 or not all(isinstance(z, int) and not isinstance(z, bool) and z >= 5
+    if len(raw) != 2 or not all(isinstance(z, int) and not isinstance(z, bool) and MIN_TEETH <= z <= MAX_TEETH
                                 for z in raw):
-        sec.problem(f"{sec.where('teeth')} = {show(raw)} must be two whole numbers >= 5 "
-                    f"[z1, z2]")
+        sec.problem(f"{sec.where('teeth')} = {show(raw)} must be two whole numbers from "
+                    f"{MIN_TEETH} to {MAX_TEETH} [z1, z2]")
         return None
     return int(raw[0]), int(raw[1])

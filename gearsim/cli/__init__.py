@@ -147,7 +147,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(join_negative_values(parser, argv))
-    warnings.showwarning = _show_warning(args.command)
+    with warnings.catch_warnings():   # restored afterwards (main() may run in-process)
+        warnings.showwarning = _show_warning(args.command)
+        return _run(parser, args)
+
+
+def _run(parser, args) -> int:
     try:
         return int(args.func(args) or 0)
     except CaseError as exc:
@@ -161,6 +166,11 @@ def main(argv: list[str] | None = None) -> int:
         text = translate(str(exc)) if str(exc) else "interrupted"
         print(f"gearsim {args.command}: {text}", file=sys.stderr)
         return 130
+    except (MemoryError, RecursionError) as exc:   # the size checks should prevent these
+        print(f"gearsim {args.command}: out of {'memory' if isinstance(exc, MemoryError) else 'stack'}"
+              f" ({type(exc).__name__}); lower the size arguments (harmonics, modes, "
+              f"points ...)", file=sys.stderr)
+        return 1
     except Exception as exc:  # solver failures etc.: one line, not a traceback
         from solvers.errors import SolverError
         if isinstance(exc, SolverError):
