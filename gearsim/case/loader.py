@@ -12,7 +12,7 @@ import os
 import tomllib
 
 from gearsim.case.meshes import read_mesh
-from gearsim.case.reader import Section, material_ref, show
+from gearsim.case.reader import Section, file_path, material_ref, show
 from gearsim.case.shafts import read_shaft
 from gearsim.case.spec import (Blank, BodySpec, Case, GearSpec, Hole, Material, OperatingPoint,
                                ReferenceTable, ToothModifications)
@@ -359,19 +359,50 @@ def _read_reference(sec: Section | None, base_dir: str) -> ReferenceTable | None
     sec.finish()
     if table is None or column is None:
         return None
-    path = table if os.path.isabs(table) else os.path.normpath(os.path.join(base_dir, table))
-    if not os.path.isfile(path):
-        sec.problem(f"{sec.where('table')} = {table} does not exist (looked at {path})")
+    path = file_path(Section({"table": table}, sec.path, sec.problems), "table", base_dir,
+                     what="CSV")
+    if path is None:
         return None
-    import csv
-    with open(path, newline="") as fh:
-        header = next(csv.reader(fh), [])
+    header, why = _csv_header(path)
+    if why is not None:     # name the file and the problem, never its content
+        sec.problem(f"{sec.where('table')} = {show(table)} is not a CSV table ({why}); give a "
+                    f"CSV file whose first line names its columns")
+        return None
     for c in [column] + list(cols):
         if c not in header:
-            sec.problem(f"{sec.where('column')} = {c} is not a column of {table}; columns: "
-                        f"{', '.join(header)}")
+            sec.problem(f"{sec.where('column')} = {show(c)} is not a column of {show(table)}; "
+                        f"columns: {', '.join(header)}")
             return None
     return ReferenceTable(path, column, label, match, tuple(cols))
+
+
+def _csv_header(path: str, max_bytes: int = 1 << 20):
+    """``(columns, None)`` of a CSV table, or ``(None, why)`` when the file is not one (not
+    text, one column, header cells that are not short names, rows of another length)."""
+    import csv
+    import io
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read(max_bytes)
+        text = raw.decode("utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        return None, f"cannot be read as UTF-8 text: {type(exc).__name__}"
+    if "\x00" in text:
+        return None, "binary content"
+    try:
+        rows = [r for r in csv.reader(io.StringIO(text)) if r]
+    except csv.Error as exc:
+        return None, f"not CSV: {type(exc).__name__}"
+    if len(rows) < 2:
+        return None, "fewer than two lines (a header and values)"
+    header = [c.strip() for c in rows[0]]
+    if len(header) < 2:
+        return None, "one column; a table has a mode column and frequency columns"
+    if any(not c or len(c) > 64 or not c.isprintable() for c in header):
+        return None, "its first line is not a row of column names"
+    if any(len(r) != len(rows[0]) for r in rows[1:len(rows) if len(raw) < max_bytes else -1]):
+        return None, "rows of different lengths"
+    return header, None
 
 
 def _check_layout(case: Case, problems: list[str]) -> None:

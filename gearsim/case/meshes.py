@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import os
 
-from gearsim.case.reader import Section, show
+from gearsim.case.reader import Section, file_path, show
 from gearsim.case.spec import MeshSpec
 from gearsim.errors import CaseError
 from gearsim.case.limits import MAX_TEETH, MIN_TEETH
@@ -155,14 +154,7 @@ def _involute_mesh(sec: Section, spec: MeshSpec, gl: list, n0: int) -> MeshSpec 
 
 
 def _csv_path(sec: Section, key: str, base_dir: str, required: bool = False) -> str | None:
-    value = sec.string(key, required=required)
-    if value is None:
-        return None
-    path = value if os.path.isabs(value) else os.path.normpath(os.path.join(base_dir, value))
-    if not os.path.isfile(path):
-        sec.problem(f"{sec.where(key)} = {value} does not exist (looked at {path})")
-        return None
-    return path
+    return file_path(sec, key, base_dir, required=required, what="CSV")
 
 
 def _mesh_teeth(sec: Section) -> tuple[int, int] | None:

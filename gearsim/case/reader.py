@@ -7,6 +7,7 @@ case reports all its problems at once. Unknown keys are reported too (typos are 
 from __future__ import annotations
 
 import math
+import os
 from typing import Any, Iterable
 
 from gearsim.case.units import KINDS, SHOW_CHARS, clip, to_si
@@ -222,3 +223,20 @@ def material_ref(sec: Section, key: str, materials: dict):
         sec.problem(f"{sec.where(key)} = {name} is not a defined material; known: {known}")
         return None
     return materials[name]
+
+
+def file_path(sec: Section, key: str, base_dir: str, *, required: bool = False,
+              what: str = "file") -> str | None:
+    """A file a case references (``fe_file``, ``stiffness_table``, ``unloaded_ste``,
+    ``reference.table``): relative to the case's folder, or absolute; it must exist. The
+    policy (docs/case_format.md, "Files a case references"): any readable path, and messages
+    name the file and the problem, never its content."""
+    value = sec.string(key, required=required)
+    if value is None:
+        return None
+    path = value if os.path.isabs(value) else os.path.normpath(os.path.join(base_dir, value))
+    if not os.path.isfile(path):
+        sec.problem(f"{sec.where(key)} = {show(value)} does not exist (looked at {clip(path, 200)}); "
+                    f"give a {what} path relative to the case's folder, or absolute")
+        return None
+    return path

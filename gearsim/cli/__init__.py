@@ -134,12 +134,12 @@ def join_negative_values(parser: argparse.ArgumentParser, argv: list[str]) -> li
     return out
 
 
-def _show_warning(command: str):
-    """Print each :class:`gearsim.errors.GearsimWarning` as one line on stderr."""
-    def show(message, category, filename, lineno, file=None, line=None):
+def _format_warning(command: str):
+    """Each warning (e.g. :class:`gearsim.errors.GearsimWarning`) as one line on stderr."""
+    def fmt(message, category, filename, lineno, line=None):
         text = " ".join(str(message).split())
-        print(f"gearsim {command}: warning: {text}", file=sys.stderr)
-    return show
+        return f"gearsim {command}: warning: {text}\n"
+    return fmt
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -147,9 +147,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser.parse_args(join_negative_values(parser, argv))
-    with warnings.catch_warnings():   # restored afterwards (main() may run in-process)
-        warnings.showwarning = _show_warning(args.command)
+    before = warnings.formatwarning
+    warnings.formatwarning = _format_warning(args.command)
+    try:
         return _run(parser, args)
+    finally:                           # restored (main() may run in-process)
+        warnings.formatwarning = before
 
 
 def _run(parser, args) -> int:
