@@ -516,11 +516,13 @@ def _refiner(solve, shapes, speed, n_modes, Mf):
 def campbell_speeds(speed, n_default: int = DEFAULT_SPEED_POINTS) -> np.ndarray:
     """Input speeds [rad/s] of a diagram from a range argument
     (:func:`gearsim.case.units.as_si_range`): at least two, >= 0, increasing."""
+    from gearsim.case.limits import check_speed
     from gearsim.case.units import as_si_range
     values = np.sort(as_si_range(speed, "speed", "speed", n_default=n_default))
     if values.size < 2 or values[0] < 0 or np.any(np.diff(values) <= 0):
         raise CaseError(f"speed = {speed!r}: give at least two distinct speeds >= 0, e.g. "
                         f"'0:10000 rpm'")
+    check_speed(float(values[-1]), "speed", speed)
     return values
 
 

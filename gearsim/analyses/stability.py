@@ -54,6 +54,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gearsim.case.fields import MISSING, get_field, set_fields
+from gearsim.case.limits import check_speed
 from gearsim.case.units import KINDS, as_si_range, parse_quantity, ureg
 from gearsim.errors import CaseError
 from gearsim.jobs.grid import Axis, Grid
@@ -81,6 +82,7 @@ def speed_values(speed, n_default: int = DEFAULT_SPEED_POINTS) -> np.ndarray:
         phase must advance).
     """
     values = np.unique(as_si_range(speed, "speed", "speed", n_default=n_default, positive=True))
+    check_speed(float(values[-1]), "speed", speed)
     return values
 
 
