@@ -60,7 +60,7 @@ def spur_raw() -> dict:
     ("10**400Nm", "power above"),
     ("2^1000000 Nm", "power above"),
     ("m" * 30000, "longer than 200"),
-    ("(" * 50 + "1" + ")" * 50 + " Nm", "longer than" if False else "parentheses"),
+    ("(" * 20 + "1" + ")" * 20 + " Nm", "parentheses"),
     ("20 mm + 5 kg", "not one number with a unit"),
 ])
 def test_unit_text_screened_before_pint(text, why):
@@ -102,7 +102,10 @@ def test_deeply_nested_toml_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "nested deeper" in err
     with pytest.raises(CaseError, match="nested deeper than 32"):
-        gearsim.load({"a": [[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[1]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]]})
+        nested = 1
+        for _ in range(40):
+            nested = [nested]
+        gearsim.load({"a": nested})
 
 
 # ------------------------------------------------------------------------------ item 2

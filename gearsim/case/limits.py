@@ -93,7 +93,7 @@ def as_count(value, name: str, minimum: int = 1, maximum: int | None = None, *,
                             + (" (or None)" if optional else ""))
     value = int(value)
     if value < minimum or (maximum is not None and value > maximum):
-        raise CaseError(f"{name} = {value}: {allowed}" + (" (or None)" if optional else ""))
+        raise CaseError(f"{name} = {clip(value)}: {allowed}" + (" (or None)" if optional else ""))
     return value
 
 

@@ -221,7 +221,7 @@ def _read_gear(sec: Section, materials: dict) -> GearSpec | None:
         sec.problem(f"{sec.path}: give both teeth and module, or pitch_radius")
     if pitch is None and blank is not None and teeth is None and module is None:
         pitch = blank.outer_radius
-    if len(sec.problems) > n0:
+    if len(sec.problems) > n0 or material is None:   # a bad material is reported there
         return None
     return GearSpec(name, teeth, module, pitch, alpha, beta, hand, face, material, blank, body,
                     addendum_coefficient=add, dedendum_coefficient=ded, profile_shift=shift,
