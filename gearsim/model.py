@@ -36,7 +36,7 @@ import importlib
 import os
 
 from gearsim.case.fields import set_fields
-from gearsim.case.loader import load_case_dict, parse_case_text, read_case_text
+from gearsim.case.loader import load_case_dict, parse_toml, read_case_text
 from gearsim.errors import CaseError
 
 
@@ -62,9 +62,9 @@ def load(source) -> "Model":
         text = os.fspath(source)
         if isinstance(source, str) and ("\n" in text or "=" in text or "[" in text) \
                 and not os.path.isfile(text):
-            return Model(parse_case_text(text, None), path=None, text=text)
+            return Model(parse_toml(text, None), path=None, text=text)
         raw = read_case_text(text)
-        return Model(parse_case_text(raw, text), path=text, text=raw)
+        return Model(parse_toml(raw, text), path=text, text=raw)
     raise CaseError(f"gearsim.load: expected a path, TOML text or a dict, got "
                     f"{type(source).__name__}")
 

@@ -12,11 +12,12 @@ import os
 import tomllib
 
 from gearsim.case.meshes import read_mesh
-from gearsim.case.reader import Section, material_ref, show
+from gearsim.case.reader import Section, file_path, material_ref, show
 from gearsim.case.shafts import read_shaft
 from gearsim.case.spec import (Blank, BodySpec, Case, GearSpec, Hole, Material, OperatingPoint,
                                ReferenceTable, ToothModifications)
 from gearsim.errors import CaseError
+from gearsim.case.limits import MAX_SPEED, MAX_TEETH, MAX_TORQUE, MIN_TEETH
 from gearsim.case.units import format_si
 
 BODY_MODELS = ("rigid", "plate", "ring", "fe")
@@ -46,17 +47,49 @@ def read_case_text(path: str) -> str:
         raise CaseError(f"case file {path} cannot be read: {exc}") from None
 
 
-def parse_case_text(text: str, source: str | None = None) -> dict:
-    """The tables of a case's TOML text, or a one-line :class:`CaseError`."""
+#: Deepest nesting of tables and arrays a case may have (the schema needs 4).
+MAX_NESTING = 32
+
+
+def parse_toml(text: str, source: str | None = None) -> dict:
+    """The dict of a TOML text; every failure (syntax, nesting too deep for the parser) is a
+    one-line :class:`CaseError`."""
+    if not isinstance(text, str):
+        raise CaseError(f"a case text must be a string, got {type(text).__name__}", source)
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CaseError(f"not valid TOML: {exc}", source) from None
+    except RecursionError:
+        raise CaseError(f"not a case: tables or arrays nested deeper than the TOML reader "
+                        f"can follow (a case nests at most {MAX_NESTING} levels)",
+                        source) from None
+
+
+def nesting_depth(data, limit: int = MAX_NESTING) -> int:
+    """Depth of nested dicts / lists in ``data`` (counted without recursion; stops past
+    ``limit``)."""
+    deepest = 0
+    stack = [(data, 0)]
+    while stack:
+        value, depth = stack.pop()
+        if isinstance(value, dict):
+            children = value.values()
+        elif isinstance(value, (list, tuple)):
+            children = value
+        else:
+            continue
+        depth += 1
+        deepest = max(deepest, depth)
+        if deepest > limit:
+            return deepest
+        stack.extend((v, depth) for v in children)
+    return deepest
 
 
 def loads_case(text: str, source: str | None = None) -> Case:
     """Validate a case given as TOML text. ``source`` names the file (for relative paths)."""
-    return load_case_dict(parse_case_text(text, source), source)
+    return load_case_dict(parse_toml(text, source), source)
 
 
 def load_case_dict(data: dict, source: str | None = None) -> Case:
@@ -64,6 +97,9 @@ def load_case_dict(data: dict, source: str | None = None) -> Case:
     relative paths are taken from; default the working folder)."""
     if not isinstance(data, dict):
         raise CaseError(f"a case is a table (dict), got {type(data).__name__}")
+    if nesting_depth(data) > MAX_NESTING:
+        raise CaseError(f"tables or arrays are nested deeper than {MAX_NESTING} levels; a case "
+                        f"nests at most a few (see docs/case_format.md)", source)
     problems: list[str] = []
     case = _read_case(Section(data, "", problems), source, problems)
     if problems:
@@ -148,7 +184,8 @@ def _read_materials(sec: Section | None) -> dict:
 def _read_gear(sec: Section, materials: dict) -> GearSpec | None:
     n0 = len(sec.problems)
     name = sec.string("name")
-    teeth = sec.number("teeth", required=False, integer=True, minimum=5)
+    teeth = sec.number("teeth", required=False, integer=True, minimum=MIN_TEETH,
+                       maximum=MAX_TEETH)
     module = sec.quantity("module", "length", required=False, positive=True)
     pitch = sec.quantity("pitch_radius", "length", required=False, positive=True)
     alpha = sec.quantity("pressure_angle", "angle", required=False, default=math.radians(20.0),
@@ -171,7 +208,9 @@ def _read_gear(sec: Section, materials: dict) -> GearSpec | None:
     fillet = sec.number("root_fillet_coefficient", required=False, default=0.38, minimum=0.0,
                         maximum=0.6)
     tooth_phase = sec.quantity("tooth_phase", "angle", required=False, default=0.0)
-    mods = _read_modifications(sec.table("modifications"), teeth)
+    teeth_failed = sec.has("teeth") and teeth is None       # already reported
+    module_failed = sec.has("module") and module is None
+    mods = _read_modifications(sec.table("modifications"), teeth, teeth_failed)
     sec.finish()
     if beta is not None and teeth is not None and module is not None:
         derived = teeth * module / (2.0 * math.cos(beta))
@@ -181,11 +220,12 @@ def _read_gear(sec: Section, materials: dict) -> GearSpec | None:
             sec.problem(f"{sec.where('pitch_radius')} = {format_si(pitch, 'length')} disagrees "
                         f"with teeth*module/(2 cos helix) = {format_si(derived, 'length')}; give "
                         f"one or make them agree")
-    elif pitch is None and (teeth is None) != (module is None):
+    elif (pitch is None and (teeth is None) != (module is None) and not teeth_failed
+          and not module_failed):
         sec.problem(f"{sec.path}: give both teeth and module, or pitch_radius")
     if pitch is None and blank is not None and teeth is None and module is None:
         pitch = blank.outer_radius
-    if len(sec.problems) > n0:
+    if len(sec.problems) > n0 or material is None:   # a bad material is reported there
         return None
     return GearSpec(name, teeth, module, pitch, alpha, beta, hand, face, material, blank, body,
                     addendum_coefficient=add, dedendum_coefficient=ded, profile_shift=shift,
@@ -193,7 +233,8 @@ def _read_gear(sec: Section, materials: dict) -> GearSpec | None:
                     modifications=mods)
 
 
-def _read_modifications(sec: Section | None, teeth: int | None) -> ToothModifications:
+def _read_modifications(sec: Section | None, teeth: int | None,
+                        teeth_failed: bool = False) -> ToothModifications:
     """``[gears.modifications]``: flank relief, crowning, pitch errors and runout."""
     if sec is None:
         return ToothModifications()
@@ -210,7 +251,9 @@ def _read_modifications(sec: Section | None, teeth: int | None) -> ToothModifica
         sub = Section({"e": v}, f"{sec.where('pitch_errors')}[{i}]", sec.problems)
         e = sub.quantity("e", "length")
         errors.append(0.0 if e is None else e)
-    if raw is not None and teeth is None:
+    if raw is not None and teeth is None and teeth_failed:
+        pass                       # the gear's teeth are reported as wrong already
+    elif raw is not None and teeth is None:
         sec.problem(f"{sec.where('pitch_errors')} needs the gear's teeth (one error per tooth)")
     elif raw is not None and len(raw) != teeth:
         sec.problem(f"{sec.where('pitch_errors')} has {len(raw)} entries: give one per tooth "
@@ -292,8 +335,16 @@ def _read_body(sec: Section | None) -> BodySpec:
 def _read_operating(sec: Section | None, gears: dict) -> OperatingPoint:
     if sec is None:
         return OperatingPoint()
-    speed = sec.quantity("speed", "speed", required=False)
-    torque = sec.quantity("torque", "torque", required=False)
+    speed = sec.quantity("speed", "speed", required=False, positive=True)
+    torque = sec.quantity("torque", "torque", required=False, positive=True)
+    if speed is not None and speed > MAX_SPEED:
+        sec.problem(f"{sec.where('speed')} = {show(sec.data['speed'])} is above 1e6 rpm; no "
+                    f"gear turns that fast")
+        speed = None
+    if torque is not None and torque > MAX_TORQUE:
+        sec.problem(f"{sec.where('torque')} = {show(sec.data['torque'])} is above "
+                    f"{MAX_TORQUE:g} N*m, more than any gear carries")
+        torque = None
     gear = sec.string("input_gear", required=False)
     if gear is not None and gear not in gears:  # noqa: SIM102
         sec.problem(f"{sec.where('input_gear')} = {gear} is not a gear; gears: {', '.join(gears)}")
@@ -312,19 +363,50 @@ def _read_reference(sec: Section | None, base_dir: str) -> ReferenceTable | None
     sec.finish()
     if table is None or column is None:
         return None
-    path = table if os.path.isabs(table) else os.path.normpath(os.path.join(base_dir, table))
-    if not os.path.isfile(path):
-        sec.problem(f"{sec.where('table')} = {table} does not exist (looked at {path})")
+    path = file_path(Section({"table": table}, sec.path, sec.problems), "table", base_dir,
+                     what="CSV")
+    if path is None:
         return None
-    import csv
-    with open(path, newline="") as fh:
-        header = next(csv.reader(fh), [])
+    header, why = _csv_header(path)
+    if why is not None:     # name the file and the problem, never its content
+        sec.problem(f"{sec.where('table')} = {show(table)} is not a CSV table ({why}); give a "
+                    f"CSV file whose first line names its columns")
+        return None
     for c in [column] + list(cols):
         if c not in header:
-            sec.problem(f"{sec.where('column')} = {c} is not a column of {table}; columns: "
-                        f"{', '.join(header)}")
+            sec.problem(f"{sec.where('column')} = {show(c)} is not a column of {show(table)}; "
+                        f"columns: {', '.join(header)}")
             return None
     return ReferenceTable(path, column, label, match, tuple(cols))
+
+
+def _csv_header(path: str, max_bytes: int = 1 << 20):
+    """``(columns, None)`` of a CSV table, or ``(None, why)`` when the file is not one (not
+    text, one column, header cells that are not short names, rows of another length)."""
+    import csv
+    import io
+    try:
+        with open(path, "rb") as fh:
+            raw = fh.read(max_bytes)
+        text = raw.decode("utf-8-sig")
+    except (OSError, UnicodeDecodeError) as exc:
+        return None, f"cannot be read as UTF-8 text: {type(exc).__name__}"
+    if "\x00" in text:
+        return None, "binary content"
+    try:
+        rows = [r for r in csv.reader(io.StringIO(text)) if r]
+    except csv.Error as exc:
+        return None, f"not CSV: {type(exc).__name__}"
+    if len(rows) < 2:
+        return None, "fewer than two lines (a header and values)"
+    header = [c.strip() for c in rows[0]]
+    if len(header) < 2:
+        return None, "one column; a table has a mode column and frequency columns"
+    if any(not c or len(c) > 64 or not c.isprintable() for c in header):
+        return None, "its first line is not a row of column names"
+    if any(len(r) != len(rows[0]) for r in rows[1:len(rows) if len(raw) < max_bytes else -1]):
+        return None, "rows of different lengths"
+    return header, None
 
 
 def _check_layout(case: Case, problems: list[str]) -> None:

@@ -7,20 +7,26 @@ case reports all its problems at once. Unknown keys are reported too (typos are 
 from __future__ import annotations
 
 import math
+import os
 from typing import Any, Iterable
 
-from gearsim.case.units import KINDS, to_si
+from gearsim.case.units import KINDS, SHOW_CHARS, clip, to_si
 
 
 def show(value: Any) -> str:
-    """Render a raw TOML value for a message."""
+    """Render a raw TOML value for a message (long values cut, see
+    :func:`gearsim.case.units.clip`)."""
     if isinstance(value, str):
+        if len(value) > SHOW_CHARS:
+            return clip(value)
         return value if value.strip() else repr(value)
     if isinstance(value, dict):
         return "{...}"
     if isinstance(value, list):
-        return "[...]" if len(value) > 4 else repr(value)
-    return repr(value)
+        if len(value) > 4 or any(isinstance(v, (list, dict)) for v in value):
+            return "[...]"
+        return clip(value)
+    return clip(value)
 
 
 class Section:
@@ -217,3 +223,20 @@ def material_ref(sec: Section, key: str, materials: dict):
         sec.problem(f"{sec.where(key)} = {name} is not a defined material; known: {known}")
         return None
     return materials[name]
+
+
+def file_path(sec: Section, key: str, base_dir: str, *, required: bool = False,
+              what: str = "file") -> str | None:
+    """A file a case references (``fe_file``, ``stiffness_table``, ``unloaded_ste``,
+    ``reference.table``): relative to the case's folder, or absolute; it must exist. The
+    policy (docs/case_format.md, "Files a case references"): any readable path, and messages
+    name the file and the problem, never its content."""
+    value = sec.string(key, required=required)
+    if value is None:
+        return None
+    path = value if os.path.isabs(value) else os.path.normpath(os.path.join(base_dir, value))
+    if not os.path.isfile(path):
+        sec.problem(f"{sec.where(key)} = {show(value)} does not exist (looked at {clip(path, 200)}); "
+                    f"give a {what} path relative to the case's folder, or absolute")
+        return None
+    return path
