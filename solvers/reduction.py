@@ -309,3 +309,89 @@ def modal_damping_matrix(M: np.ndarray, modes: MeanModes, zeta) -> np.ndarray:
     zeta = np.broadcast_to(np.asarray(zeta, float), modes.omega.shape)
     MP = M @ modes.shapes
     return (MP * (2.0 * zeta * modes.omega)) @ MP.T
+
+
+@dataclass
+class RigidSplit:
+    """A periodic system whose rigid-body motions decouple exactly, split into them and the rest.
+
+    With the complete mass-normalised modes ``W = [U, Phi]`` of the mean (``W^T M W = I``),
+    ``x = U q_r + Phi q_e``. When every sample keeps the rigid modes free on both sides
+    (``K(tau) U = 0``, ``U^T K(tau) = 0``, ``C U = 0``, ``U^T C = 0`` to :data:`RIGID_TOL`) the
+    rigid coordinates obey ``q_r'' = U^T F(tau)`` on their own and the elastic ones the projected
+    system :attr:`elastic`. A periodic solution exists only if ``<U^T F> = 0`` (no mean load on a
+    free motion); its rigid part is then fixed up to a constant, and the **stated condition**
+    is ``<q_r> = U^T M <x> = 0``: the mass-weighted mean rigid-body displacement is zero.
+
+    Attributes
+    ----------
+    U : (n, r) array
+        Mass-normalised rigid shapes.
+    Phi : (n, n - r) array
+        Mass-normalised elastic shapes (all of them: the split is exact, not a truncation).
+    elastic : PeriodicSystem
+        ``project(system, Phi)`` with ``M = I``.
+    f_rigid : (n_tau, r) array
+        Samples of the rigid forcing ``U^T F(tau)``.
+    """
+
+    U: np.ndarray
+    Phi: np.ndarray
+    elastic: PeriodicSystem
+    f_rigid: np.ndarray
+
+    @property
+    def n_rigid(self) -> int:
+        return int(self.U.shape[1])
+
+    def physical(self, q_rigid: np.ndarray, q_elastic: np.ndarray) -> np.ndarray:
+        """``x = U q_r + Phi q_e`` (last axis: coordinates)."""
+        return q_rigid @ self.U.T + q_elastic @ self.Phi.T
+
+
+def split_rigid(system: PeriodicSystem, tol: float = RIGID_TOL) -> "RigidSplit | None":
+    """The exact rigid/elastic split of :class:`RigidSplit`, or ``None`` when the mean has no
+    rigid-body mode, when some sample or the damping couples it (then the time-varying system is
+    not singular and is solved as it is), or for a nonlinear system.
+
+    Raises
+    ------
+    SolverError
+        The mean forcing loads a free rigid-body motion (``|<U^T F>|`` above ``tol`` relative
+        to ``|F|``): no periodic solution exists (the motion drifts); hold that motion.
+    """
+    if system.nonlinear is not None:
+        return None
+    K0, M = system.K_mean(), system.M
+    scale = max(float(np.abs(K0).max()), float(np.abs(system.K_samples).max()))
+    Ks, C = system.K_samples, system.C
+    if scale == 0.0 or not (np.allclose(Ks, np.swapaxes(Ks, 1, 2), rtol=1e-12, atol=1e-14 * scale)
+                            and np.allclose(M, M.T, rtol=1e-12, atol=0)
+                            and np.allclose(C, C.T, rtol=1e-12, atol=1e-300)):
+        return None   # project() symmetrises: only symmetric (non-gyroscopic) systems split
+    md = modes_of(K0, M)
+    if md.n_rigid == 0:
+        return None
+    U = md.rigid
+    mu = max(float(np.abs(M @ U).max()), 1e-300)
+    lam = max(md.lam_max, scale / max(float(np.abs(M).max()), 1e-300), 1e-300)
+    leaks = (np.abs(np.matmul(system.K_samples, U)).max(),
+             np.abs(np.matmul(U.T, system.K_samples)).max())
+    if max(leaks) / (lam * mu) > tol:
+        return None
+    c_leak = max(float(np.abs(system.C @ U).max()), float(np.abs(U.T @ system.C).max()))
+    if c_leak / (math.sqrt(lam) * mu) > tol:
+        return None
+    f_r = system.F_samples @ U
+    f_scale = max(float(np.abs(system.F_samples).max()) * float(np.abs(U).max()), 1e-300)
+    mean = np.abs(f_r.mean(axis=0))
+    if mean.max() > tol * f_scale:
+        j = int(np.argmax(mean))
+        shape = U[:, j] / np.abs(U[:, j]).max()
+        raise SolverError(
+            f"the mean load {f_r.mean(axis=0)[j]:.6g} acts on a free rigid-body motion "
+            f"(shape {np.array2string(shape, precision=3, max_line_width=200)}) that no stiffness "
+            "holds: no periodic solution exists (the motion drifts); hold it or remove the load")
+    Phi = md.shapes
+    elastic = project(system, Phi, mass_normalised=True)
+    return RigidSplit(U, Phi, elastic, f_r)

@@ -43,6 +43,7 @@ from solvers.ode import compile_system, integrate
 from solvers.ode.model import CompiledSystem
 from solvers.ode.trajectory import Events
 from solvers.periodic import PeriodicSystem
+from solvers.reduction import split_rigid
 from solvers.steady_state import SteadyState, steady_state
 
 METHODS = ("auto", "linear", "newton", "transient")
@@ -162,7 +163,9 @@ def periodic_orbit(system, *, method: str = "auto", backend: str = "auto", rtol:
             if psys.nonlinear is not None:
                 raise ValueError("method='linear': the system has a nonlinear force; use "
                                  "method='newton'")
-            out = _linear(psys, samples, h_omega, stages)
+            split = split_rigid(psys)
+            out = _linear(psys, samples, h_omega, stages) if split is None else \
+                _linear_split(psys, split, samples, h_omega, stages)
         else:
             out = _newton(model, backend, rtol, x0, v0, tol, max_iter, transient_periods,
                           samples, integrate_kwargs)
@@ -275,6 +278,55 @@ def _linear(system: PeriodicSystem, samples: int, h_omega: float, stages: int) -
     return PeriodicOrbit(t=t, x=x, v=v, period=T, multiple=1, n_periods=1, error=closure,
                          closure=closure, history=np.zeros(0), events=Events.empty(n),
                          modes=np.zeros(0, dtype=np.int64), backend=f"gauss{2 * stages}",
+                         outputs=dict(system.outputs), multipliers=mu, monodromy=Phi,
+                         method="linear", iterations=0)
+
+
+def _linear_split(system, split, samples, h_omega, stages) -> PeriodicOrbit:
+    """:func:`_linear` for a system with free rigid-body motions (a free torsional pair): the
+    elastic part by shooting, the rigid part in closed form with zero mean
+    (:class:`~solvers.reduction.RigidSplit`); the monodromy is the exact one of the whole system,
+    with the multipliers 1 (twice per rigid motion: a Jordan block) of the free motions."""
+    el = _linear(split.elastic, samples, h_omega, stages)
+    T, omega = system.period, float(system.omega)
+    r = split.n_rigid
+    hmax = (split.f_rigid.shape[0] - 1) // 2
+    Fh = real_coefficients(split.f_rigid, hmax) if hmax else None
+    theta = omega * el.t
+    qr = np.zeros((samples, r))
+    vr = np.zeros((samples, r))
+    if Fh is not None:
+        a, b = Fh
+        for h in range(1, hmax + 1):
+            c, s_ = np.cos(h * theta)[:, None], np.sin(h * theta)[:, None]
+            w2 = (h * omega) ** 2
+            qr -= (a[h] * c + b[h] * s_) / w2
+            vr -= (-a[h] * s_ + b[h] * c) * (h * omega) / w2
+    x = split.physical(qr, el.x)
+    v = split.physical(vr, el.v)
+    n, m = system.n, split.Phi.shape[1]
+    W = np.concatenate([split.U, split.Phi], axis=1)          # x = W q, q = W^T M x
+    Pq = np.zeros((2 * n, 2 * n))
+    Pq[:r, :r] = np.eye(r)
+    Pq[:r, n:n + r] = T * np.eye(r)
+    Pq[n:n + r, n:n + r] = np.eye(r)
+    Pe = el.monodromy
+    ie = np.r_[r:n, n + r:2 * n]
+    Pq[np.ix_(ie, ie)] = Pe
+    S = np.zeros((2 * n, 2 * n))
+    S[:n, :n] = W
+    S[n:, n:] = W
+    Sinv = np.zeros((2 * n, 2 * n))
+    WtM = W.T @ system.M
+    Sinv[:n, :n] = WtM
+    Sinv[n:, n:] = WtM
+    Phi = S @ Pq @ Sinv
+    mu = np.concatenate([el.multipliers, np.ones(2 * r, dtype=complex)])
+    mu = mu[np.lexsort((-mu.imag, -np.abs(mu)))]
+    del m
+    return PeriodicOrbit(t=el.t, x=x, v=v, period=T, multiple=1, n_periods=1, error=el.error,
+                         closure=el.closure, history=np.zeros(0), events=Events.empty(n),
+                         modes=np.zeros(0, dtype=np.int64), backend=el.backend,
                          outputs=dict(system.outputs), multipliers=mu, monodromy=Phi,
                          method="linear", iterations=0)
 

@@ -110,16 +110,23 @@ def test_orbit_inside_a_mathieu_tongue_is_found_and_reported_unstable():
     assert orb.closure <= 1e-10
 
 
-def test_rigid_body_mode_raises_a_clear_error():
+def test_rigid_body_mode_is_split_off_and_a_mean_load_on_it_raises():
     """Two free inertias coupled by a modulated spring (no grounding: the mean stiffness is
-    singular, a rigid-body mode has the double multiplier 1): a SolverError that names omega and
-    the multiplier 1."""
+    singular, a rigid-body mode has the double multiplier 1). Issue 13 item 17: the free motion
+    decouples exactly, so it is split off (zero mean displacement) and the orbit equals harmonic
+    balance; the multipliers hold the double 1. A mean load on the free motion has no periodic
+    solution: a SolverError naming it."""
     Kc = np.array([[1.0, -1.0], [-1.0, 1.0]])
     K = (1 + 0.3 * np.cos(TAU))[:, None, None] * Kc
     F = (0.1 * np.cos(TAU))[:, None] * np.array([1.0, -1.0])[None]
     s = PeriodicSystem(np.diag([1.0, 2.0]), 0.02 * Kc, K, F, omega=0.8)
-    with pytest.raises(SolverError, match=r"omega = 0\.8.*singular.*multiplier .*equals 1"):
-        periodic_orbit(s)
+    orb = periodic_orbit(s)
+    assert _rel(orb.x, solve_ltv(s, 30).response(orb.t)) <= TARGET
+    assert np.sum(np.abs(orb.multipliers - 1.0) < 1e-9) == 2
+    assert _same_multipliers(orb.multipliers, np.linalg.eigvals(monodromy(s))) <= 1e-6
+    loaded = PeriodicSystem(s.M, s.C, K, F + 0.05, omega=0.8)
+    with pytest.raises(SolverError, match=r"mean load .* free rigid-body motion"):
+        periodic_orbit(loaded)
 
 
 def test_method_transient_delegates_to_steady_state():

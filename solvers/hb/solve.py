@@ -17,9 +17,10 @@ from typing import Iterator, Optional
 import numpy as np
 
 from ..errors import SolverError
-from ..fourier import linear_interpolate, trig_interpolate
+from ..fourier import fourier_coefficients, linear_interpolate, trig_interpolate
 from ..nonlinear import DeadZoneSprings
 from ..periodic import PeriodicSystem
+from ..reduction import RigidSplit, split_rigid
 from .basis import HarmonicBasis
 from .operator import LTVOperator, PencilInverse, stiffness_and_forcing_harmonics
 from .reduction import modal_reduction
@@ -123,12 +124,23 @@ def solve_ltv(system: PeriodicSystem, harmonics: int, nu: int = 1, method: str =
     Returns
     -------
     HBSolution
+
+    Notes
+    -----
+    Rigid-body motions of the mean that every sample keeps free (a free torsional pair) make
+    the ``k = 0`` block singular. They are split off exactly (:func:`solvers.reduction.split_rigid`):
+    the elastic part is solved on the elastic modes, the rigid part is ``-F_{r,k} / (k Omega)^2``
+    with the stated condition ``U^T M <x> = 0`` (zero mean rigid displacement), so every
+    ``method`` gives the same answer. A mean load on such a motion is a :class:`SolverError`.
     """
     if system.nonlinear is not None:
         raise ValueError("solve_ltv: system has a nonlinear force; use solve_hb")
     Phi = None
     if modes is not None:
         system, Phi = modal_reduction(system, modes)
+    split = split_rigid(system)
+    if split is not None:
+        return _solve_split(system, split, harmonics, nu, method, rtol, Phi)
     basis = HarmonicBasis(system.n, harmonics, nu)
     if method == "auto":
         method = "gmres" if basis.size > _AUTO_GMRES_SIZE else "banded"
@@ -138,6 +150,33 @@ def solve_ltv(system: PeriodicSystem, harmonics: int, nu: int = 1, method: str =
         X = 0.5 * (X + np.conj(X[::-1]))            # exact conjugate symmetry
         res = np.linalg.norm(basis.project(op.apply(X) - op.F)) / _forcing_scale(op, basis)
     return HBSolution(basis.to_real(X), basis, system.omega, float(res), 0, method, Phi)
+
+
+def rigid_harmonics(split: RigidSplit, basis: HarmonicBasis, omega: float) -> np.ndarray:
+    """Complex harmonics (2H+1, r) of the free rigid coordinates ``q_r'' = U^T F(tau)`` with
+    zero mean (the condition of :class:`~solvers.reduction.RigidSplit`)."""
+    H, nu = basis.H, basis.nu
+    r = split.n_rigid
+    Q = np.zeros((2 * H + 1, r), dtype=complex)
+    qF = min((split.f_rigid.shape[0] - 1) // 2, H // nu)
+    Fh = fourier_coefficients(split.f_rigid, qF)
+    Om = basis.solution_frequency(omega)
+    for h in range(-qF, qF + 1):
+        if h:
+            Q[H + nu * h] = -Fh[qF + h] / (nu * h * Om) ** 2
+    return Q
+
+
+def _solve_split(system, split, harmonics, nu, method, rtol, Phi):
+    el = solve_ltv(split.elastic, harmonics, nu, method=method, rtol=rtol)
+    basis = HarmonicBasis(system.n, harmonics, nu)
+    Xe = el.basis.to_complex(el.z)
+    X = split.physical(rigid_harmonics(split, basis, system.omega), Xe)
+    X = 0.5 * (X + np.conj(X[::-1]))
+    with single_blas_thread():
+        op = LTVOperator(system, basis)
+        res = np.linalg.norm(basis.project(op.apply(X) - op.F)) / _forcing_scale(op, basis)
+    return HBSolution(basis.to_real(X), basis, system.omega, float(res), 0, el.method, Phi)
 
 
 def sweep_ltv(system_at, params, harmonics: int, nu: int = 1, method: str = "gmres",

@@ -1,0 +1,58 @@
+"""Issue 13, numerics items: free rigid-body motions, start and folds of harmonic balance, period
+doublings, the interpolation of contact-spring samples, flags of unstable periodic solutions."""
+
+import numpy as np
+import pytest
+
+from solvers.errors import SolverError
+from solvers.hb import solve_ltv
+from solvers.periodic import PeriodicSystem
+from solvers.shooting import periodic_orbit
+
+
+# ----------------------------------------------------------------------------- item 17
+def _free_pair(w, mean_rigid_load=0.0):
+    """The textbook torsional pair without shafts (2 DOF, semi-definite), issue 13 item 17."""
+    t = 2 * np.pi * np.arange(16) / 16
+    g = np.array([1.0, -1.0])
+    k = 1 + 0.2 * np.cos(t)
+    f = 1.1 + k * np.cos(t) - 0.1 * w * np.sin(t)
+    F = f[:, None] * g + mean_rigid_load * np.array([1.0, 1.0])
+    s = PeriodicSystem(2 * np.eye(2), 0.1 * np.outer(g, g), k[:, None, None] * np.outer(g, g), F,
+                       omega=w)
+    # the relative coordinate y = x1 - x2 obeys y'' + 0.1 y' + k(tau) y = f(tau) (1 DOF, definite)
+    rel = PeriodicSystem(np.eye(1), 0.1 * np.eye(1), k[:, None, None], f[:, None], omega=w)
+    return s, rel
+
+
+@pytest.mark.parametrize("w", [0.5, 0.8, 1.1, 1.0])
+def test_free_pair_hb_banded_dense_and_shooting_agree(w):
+    """Before: "banded operator singular" at 0.5, 0.8, 1.1 and an arbitrary, solver-dependent
+    rigid mean at 1.0. Now the rigid motion is split off with zero mean: banded == dense to
+    round-off; the relative coordinate equals the 1-DOF reduced model integrated by shooting
+    (an independent method: Gauss-Legendre time integration) to 1e-11 (both at ~1e-14); the
+    mean rigid displacement is zero."""
+    s, rel = _free_pair(w)
+    zb = solve_ltv(s, 20, method="banded")
+    zd = solve_ltv(s, 20, method="dense")
+    assert np.abs(zb.z - zd.z).max() < 1e-12
+    assert zb.residual_norm < 1e-12
+    ref = periodic_orbit(rel)
+    x = zb.response(ref.t)
+    assert np.abs((x[:, 0] - x[:, 1]) - ref.x[:, 0]).max() < 1e-11
+    assert abs(zb.z[0] + zb.z[1]) < 1e-14            # <x1 + x2> = 0: the stated condition
+    orb = periodic_orbit(s)                          # shooting: also singular before
+    assert np.abs(orb.x - x).max() < 1e-11
+    assert abs(orb.max_multiplier - 1.0) < 1e-12     # the free motion's multiplier 1
+    el = np.sort(np.abs(orb.multipliers))[:2]
+    assert np.allclose(el, np.sort(np.abs(ref.multipliers)), rtol=1e-10)
+
+
+def test_free_pair_reduced_and_mean_load():
+    s, rel = _free_pair(0.8)
+    full = solve_ltv(s, 20)
+    red = solve_ltv(s, 20, modes=2)
+    assert np.abs(red.physical() - full.z).max() < 1e-12
+    loaded, _ = _free_pair(0.8, mean_rigid_load=0.3)
+    with pytest.raises(SolverError, match="free rigid-body motion"):
+        solve_ltv(loaded, 20)
