@@ -56,3 +56,23 @@ def test_free_pair_reduced_and_mean_load():
     loaded, _ = _free_pair(0.8, mean_rigid_load=0.3)
     with pytest.raises(SolverError, match="free rigid-body motion"):
         solve_ltv(loaded, 20)
+
+
+# ----------------------------------------------------------------------------- item 12
+def test_stability_on_a_constant_mesh_says_nothing_varies():
+    """Contact ratio 2.0 makes the rectangular line-mesh stiffness constant (two pairs always),
+    and a variation scale of 0 removes it: before, the chart said "no unstable point"; now the
+    call is refused saying that nothing varies. The case itself (1.6) still charts."""
+    import gearsim
+    from gearsim.errors import CaseError
+    from test_stability_chart import RIGID_LTV
+    const = gearsim.load(RIGID_LTV.replace("contact_ratio = 1.6", "contact_ratio = 2.0"))
+    with pytest.raises(CaseError, match="constant over the mesh cycle.*no parametric"):
+        const.stability("1000:2000:3rpm", None, modes=5)
+    with pytest.raises(CaseError, match="at every meshes\\[0\\].damping_ratio value"):
+        const.stability("1000:2000:3rpm", {"meshes[0].damping_ratio": [0.0, 0.02]}, modes=5)
+    case = gearsim.load(RIGID_LTV)
+    with pytest.raises(CaseError, match="stiffness_variation = 0 everywhere"):
+        case.stability("1000:2000:3rpm", {"mesh.stiffness_variation": [0.0]}, modes=5)
+    assert case.stability("1000:2000:3rpm", {"mesh.stiffness_variation": [0.0, 1.0]},
+                          modes=5).summary()["n_regions"] == 0

@@ -744,6 +744,7 @@ def stability(model, speed, vary=None, *, damping=None, modes: int | None = None
             unit = f" {parameter.unit}" if parameter.unit else ""
             raise CaseError([f"at {parameter.name} = {v:g}{unit}: {p}"
                              for p in exc.problems]) from None
+    _check_something_varies(probe, parameter)
     first = float(parameter.values[0])
     base_proj, omega_per, _info = probe.projection(first, all_modes=True)
     speed_per_hz = 2 * math.pi / omega_per    # input rad/s per Hz of base frequency
@@ -770,6 +771,36 @@ def stability(model, speed, vary=None, *, damping=None, modes: int | None = None
     if out is not None:
         chart.save(out)          # the regions and modes join the engine's result file
     return chart
+
+
+#: Relative peak-to-peak of ``K(tau)`` under which the stiffness counts as constant.
+CONSTANT_STIFFNESS = 1e-12
+
+
+def stiffness_variation(system) -> float:
+    """``max |K(tau_i) - K(tau_j)| / max |K|`` over the samples: 0 for a constant stiffness."""
+    K = np.asarray(system.K_samples)
+    return float(np.ptp(K, axis=0).max() / max(np.abs(K).max(), 1e-300))
+
+
+def _check_something_varies(probe: StabilityPoint, parameter) -> None:
+    """Refuse a chart on which nothing varies over a mesh cycle (issue 13 item 12): with a
+    constant stiffness there is no parametric excitation, every point is stable and a chart
+    would only say "no unstable point"."""
+    values = [0.0] if probe.field is None else [float(v) for v in parameter.values]
+    if probe.field is None and not np.any(np.asarray(parameter.values) != 0):
+        worst = 0.0
+    else:
+        worst = max(stiffness_variation(probe.built(v)[1]) for v in values)
+    if worst <= CONSTANT_STIFFNESS:
+        at = "" if probe.field is None else f" at every {parameter.name} value"
+        why = (f"{VARIATION} = 0 everywhere" if probe.field is None and worst == 0.0
+               and np.all(np.asarray(parameter.values) == 0) else
+               "e.g. an integer contact_ratio of a line mesh")
+        raise CaseError(f"the mesh stiffness is constant over the mesh cycle{at} (relative "
+                        f"variation {worst:.1e} <= {CONSTANT_STIFFNESS:.0e}; {why}): nothing "
+                        "varies, so there is no parametric excitation and no point can be "
+                        "unstable; give a time-varying mesh to chart")
 
 
 def analyse(ds, point: StabilityPoint, tol: float, orders, mode_labels: dict,
