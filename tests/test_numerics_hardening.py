@@ -76,3 +76,35 @@ def test_stability_on_a_constant_mesh_says_nothing_varies():
         case.stability("1000:2000:3rpm", {"mesh.stiffness_variation": [0.0]}, modes=5)
     assert case.stability("1000:2000:3rpm", {"mesh.stiffness_variation": [0.0, 1.0]},
                           modes=5).summary()["n_regions"] == 0
+
+
+# ----------------------------------------------------------------------------- item 13
+def test_dte_at_a_parametric_resonance_says_the_periodic_solution_is_unstable(tmp_path):
+    """The rigid spur pair of the stability chart at 19893 rpm (mesh frequency 2 f6, inside the
+    primary region of the mesh mode; 1 % modal damping): shooting finds the periodic orbit and
+    its multipliers, max |mu| = 1.14 > 1. The result carries the flag and the warning (also
+    through save/load), and the transient, which cannot settle there, says
+    the orbit is unstable instead of only "lightly damped / subharmonic / chaotic". Reference for
+    the multiplier: the stability chart's Floquet (monodromy on the reduced model) at the same
+    point and variation, to 1e-3 (different reductions: 5 modes against modes below 20 kHz)."""
+    import gearsim
+    from gearsim.analyses.dte import DTEFailed, DTEResult, UnstableSolutionWarning
+    from gearsim.cli import main
+    from test_stability_chart import RIGID_LTV
+    m = gearsim.load(RIGID_LTV)
+    kw = dict(damping=0.01, max_frequency="20 kHz")
+    with pytest.warns(UnstableSolutionWarning, match="unstable: max |Floquet"):
+        r = m.dte("19893 rpm", "100 N*m", **kw)
+    assert r.max_multiplier > 1.1 and r.stable is False
+    assert "unstable" in r.summary()["warnings"][0] and r.summary()["stable"] is False
+    chart = m.stability("19893 rpm", None, modes=5, damping=0.01)
+    assert abs(chart.summary()["max_multiplier"] - r.max_multiplier) < 1e-3 * r.max_multiplier
+    r.save(tmp_path / "d.nc")
+    from gearsim.results.base import open_result
+    back = open_result(str(tmp_path / "d.nc"))
+    assert isinstance(back, DTEResult) and back.warnings == r.warnings
+    ok = m.dte("3000 rpm", "100 N*m", **kw)
+    assert ok.stable is True and ok.warnings == []
+    with pytest.raises(DTEFailed, match=r"no periodic steady state.*periodic solution at "
+                                        r"19893 rpm is unstable: max \|Floquet multiplier\| = 1\.14"):
+        m.dte("19893 rpm", "100 N*m", method="transient", max_periods=30, **kw)

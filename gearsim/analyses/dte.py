@@ -27,6 +27,7 @@ import hashlib
 import json
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -46,6 +47,11 @@ STEADY_METHODS = ("auto", "shooting", "transient")
 
 NO_DAMPING = ("the model has no damping, so no steady state: give damping (the modal ratio, "
               "e.g. 0.05), [damping] modal_ratio or meshes[].damping_ratio")
+
+
+class UnstableSolutionWarning(UserWarning):
+    """The periodic solution found exists but is unstable (a Floquet multiplier outside the
+    unit circle)."""
 
 
 class DTEFailed(SolverError):
@@ -127,6 +133,15 @@ class DTEResult(Result):
     harmonics: int = 10
     method: str = "transient"
     floquet_multipliers: np.ndarray = field(default_factory=lambda: np.zeros(0, complex))
+    warnings: list = field(default_factory=list)
+
+    @property
+    def stable(self) -> bool | None:
+        """Whether the periodic solution is asymptotically stable (``max |mu| <= 1 +``
+        :data:`UNSTABLE_TOL`); None when the multipliers are not known (transient method: a
+        transient that settled found a stable one)."""
+        m = np.asarray(self.floquet_multipliers)
+        return bool(np.abs(m).max() <= 1.0 + UNSTABLE_TOL) if m.size else None
 
     @property
     def max_multiplier(self) -> float:
@@ -178,7 +193,8 @@ class DTEResult(Result):
                "nonlinear": bool(self.nonlinear), "n_periods": int(self.n_periods),
                "method": self.method,
                "max_multiplier": (self.max_multiplier if np.size(self.floquet_multipliers)
-                                  else None)}
+                                  else None),
+               "stable": self.stable, "warnings": list(self.warnings)}
         units = {"dte_mean": "m", "dte_rms": "m", "dte_peak_to_peak": "m",
                  "mesh_force_max": "N", "static_mesh_force": "N", "dynamic_factor": ""}
         for m in self.meshes:
@@ -196,7 +212,10 @@ class DTEResult(Result):
                "nonlinear": self.nonlinear, "rotation_terms": self.rotation_terms,
                "n_periods": self.n_periods, "period_s": self.period,
                "section_error": self.error, "closure": self.closure,
-               "wall_time_s": self.wall_time, "settings": self.settings, "meshes": {}}
+               "wall_time_s": self.wall_time, "settings": self.settings,
+               "max_multiplier": (self.max_multiplier if np.size(self.floquet_multipliers)
+                                  else None),
+               "stable": self.stable, "warnings": list(self.warnings), "meshes": {}}
         for m in self.meshes:
             s = self.mesh_summary(m)
             d = {k: v for k, v in s.items()}
@@ -289,6 +308,7 @@ class DTEResult(Result):
             "mesh_harmonics": json.dumps(self.mesh_harmonics),
             "bearing_labels": json.dumps(self.bearing_labels),
             "steady_state_method": self.method,
+            "warnings": json.dumps(list(self.warnings)),
             "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
         if np.size(self.floquet_multipliers):
             ds["floquet_multiplier"] = ("multiplier", np.asarray(self.floquet_multipliers),
@@ -341,7 +361,8 @@ class DTEResult(Result):
                    case_toml=ds.attrs.get("case_toml", ""), harmonics=int(ds.sizes["order"]),
                    method=ds.attrs.get("steady_state_method", "transient"),
                    floquet_multipliers=(ds["floquet_multiplier"].values.astype(complex)
-                                        if "floquet_multiplier" in ds else np.zeros(0, complex)))
+                                        if "floquet_multiplier" in ds else np.zeros(0, complex)),
+                   warnings=json.loads(ds.attrs.get("warnings", "[]")))
 
     def _cycles(self, mesh):
         return np.append(self.tau, 2 * np.pi) / (2 * np.pi) * self.mesh_harmonics.get(mesh, 1)
@@ -594,10 +615,12 @@ def solve_dte(gs: GearSystem, *, backend: str = "auto", harmonics: int = 10,
             ss = steady_state(cs, backend=name, tol=tol, max_periods=max_periods, samples=S,
                               **kw)
     except IntegrationFailed as exc:
-        raise integration_failure(exc, where, name) from None
+        err = integration_failure(exc, where, name)
+        raise DTEFailed(str(err) + _instability_note(gs, cs), err.trajectory) from None
     except SteadyStateNotReached as exc:
-        raise DTEFailed(f"{where}: {exc}".rstrip(".") + "; try more damping, more "
-                        "max_periods, or the other model (nonlinear on/off)") from None
+        raise DTEFailed(f"{where}: {exc}".rstrip(".") + _instability_note(gs, cs) +
+                        "; try more damping, more max_periods, or the other model "
+                        "(nonlinear on/off)") from None
     except SolverError as exc:
         how = "periodic orbit by shooting" if method == "shooting" else "steady state"
         raise DTEFailed(f"{where}: {how} failed: {exc}") from None
@@ -615,6 +638,34 @@ def solve_dte(gs: GearSystem, *, backend: str = "auto", harmonics: int = 10,
                     "output_torque_N_m": gs.output_torque,
                     "output_torque_nominal_N_m": gs.output_torque_nominal,
                     "unbalanced_load": gs.unbalanced_load})
+
+
+#: A periodic orbit is unstable when ``max |mu| > 1 + UNSTABLE_TOL`` (undamped modes sit on the
+#: unit circle to round-off, ~1e-12 with the shooting kernel).
+UNSTABLE_TOL = 1e-9
+
+
+def unstable_orbit_message(max_mu: float, speed: float) -> str:
+    """The warning of an unstable periodic solution (issue 13 item 13)."""
+    return (f"the periodic solution at {speed * RPM:.6g} rpm is unstable: max |Floquet "
+            f"multiplier| = {max_mu:.6g} > 1 (a parametric resonance: a disturbance grows by "
+            f"that factor per period, so a transient run never settles on it)")
+
+
+def _instability_note(gs: GearSystem, cs) -> str:
+    """For a failed transient of the linear (LTV) model: whether its periodic solution is
+    unstable, from the Floquet multipliers of the orbit by shooting (one period integration);
+    "" when it is stable, not known (NLTV) or cannot be computed."""
+    if gs.nonlinear:
+        return ""
+    from solvers.shooting import periodic_orbit
+    try:
+        mu = periodic_orbit(cs, method="linear", samples=2).max_multiplier
+    except SolverError:
+        return ""
+    if not (np.isfinite(mu) and mu > 1.0 + UNSTABLE_TOL):
+        return ""
+    return "; " + unstable_orbit_message(mu, gs.speed)
 
 
 def static_mesh_force(gs: GearSystem) -> dict:
@@ -659,6 +710,11 @@ def _result(gs, ss, backend, S, harmonics, wall, case_text, settings) -> DTEResu
         labels[s.name] = [f"{g}:{c}" for g in s.gears
                           for c in ("Fx", "Fy", "Fz", "Mx", "My", "Mz")]
     ws = static_mesh_force(gs)
+    mult = np.asarray(getattr(ss, "multipliers", ()), dtype=complex)
+    notes = []
+    if mult.size and np.abs(mult).max() > 1.0 + UNSTABLE_TOL:
+        notes.append(unstable_orbit_message(float(np.abs(mult).max()), gs.speed))
+        warnings.warn(notes[-1], UnstableSolutionWarning, stacklevel=3)
     for arr in (*dte.values(), *force.values(), *spec.values(), *bearing.values()):
         if not np.all(np.isfinite(arr)):
             raise DTEFailed(f"dte at {gs.speed * RPM:.6g} rpm: the steady state contains "
@@ -675,5 +731,4 @@ def _result(gs, ss, backend, S, harmonics, wall, case_text, settings) -> DTEResu
                      closure=float(ss.closure), history=np.asarray(ss.history), wall_time=wall,
                      settings=settings, case_toml=case_text, x=ss.x, v=ss.v,
                      harmonics=int(harmonics), method=settings.get("method", "transient"),
-                     floquet_multipliers=np.asarray(getattr(ss, "multipliers", ()),
-                                                    dtype=complex))
+                     floquet_multipliers=mult, warnings=notes)

@@ -59,7 +59,10 @@ def run(args) -> int:
     import gearsim
     if is_range(args.speed):
         return run_grid(args)
-    with cli_names():
+    import warnings
+    from gearsim.analyses.dte import UnstableSolutionWarning
+    with cli_names(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", UnstableSolutionWarning)   # printed below
         result = gearsim.load(args.case).dte(args.speed, args.torque, **dte_options(args))
     os.makedirs(args.out, exist_ok=True)
     files = {"result": result.save(os.path.join(args.out, "dte.nc"))}
@@ -81,6 +84,8 @@ def run(args) -> int:
           f"{result.error:.2g}, {result.wall_time:.3g} s); {s['n_modes']} of {s['n_modes_all']} "
           f"elastic modes" + (f" (truncation error {s['truncation_error_fluctuation']:.2g})"
                               if s["n_modes"] < s["n_modes_all"] else ""))
+    for w in result.warnings:
+        print(f"  warning: {w}")
     for m in result.meshes:
         d = result.mesh_summary(m)
         n_o = min(5, args.harmonics)
