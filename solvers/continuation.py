@@ -14,7 +14,9 @@ Algorithm (variables scaled: ``u = (z / s_z, p / s_p)``):
   iterations), shrinks after a hard one, is halved on failure or when the corrector turns the
   tangent by more than ``max_turn``; below ``ds_min`` a :class:`SolverError` says where;
 * a **fold** (``"fold"``) is flagged where ``dp/ds`` changes sign, and located by regula
-  falsi on ``dp/ds`` (``Branch.folds``); with a stability callback, multiplier crossings are
+  falsi on ``dp/ds`` (``Branch.folds``; folds within :data:`FOLD_TOL` of each other along the
+  branch are one, :func:`merge_folds`); a **period doubling** is located the same way, on
+  ``|mu| - 1`` of the multiplier nearest -1 (``Branch.period_doublings``: ``(p, mu)``); with a stability callback, multiplier crossings are
   classified by :func:`solvers.floquet.classify_crossing`: ``"multiplier+1"`` (at a fold, or
   a branch point where ``p`` does not turn), ``"period-doubling"``, ``"neimark-sacker"``.
   At a fold the two flags normally come on the same step; they may be one step apart when the
@@ -105,6 +107,9 @@ class BranchPoint:
     fold_p : float or None
         Located parameter of a fold detected on this step.
     state : ContinuationState
+    period_doubling : (float, complex) or None
+        Located parameter of a period doubling detected on this step and the multiplier there
+        (within the location tolerance of -1).
     """
 
     index: int
@@ -117,6 +122,12 @@ class BranchPoint:
     flags: list
     fold_p: Optional[float]
     state: ContinuationState
+    period_doubling: Optional[tuple] = None
+
+
+#: Folds closer than this (relative to ``|p|``) along a branch are one fold seen several times
+#: (issue 13 item 19: sampled AFT Jacobians of a force with kinks flip ``dp/ds`` near a fold).
+FOLD_TOL = 1e-3
 
 
 @dataclass
@@ -130,7 +141,9 @@ class Branch:
     stable : (m,) bool array (all True if no stability was computed)
     max_multiplier : (m,) ``max |mu|`` (NaN without stability)
     flags : list of (index, kind)
-    folds : list of located fold parameters
+    folds : list of located fold parameters (duplicates merged, :func:`merge_folds`)
+    period_doublings : list of (p, multiplier)
+        Located period doublings (a real multiplier through -1).
     """
 
     p: np.ndarray
@@ -140,18 +153,44 @@ class Branch:
     flags: list
     folds: list
 
+    period_doublings: list = field(default_factory=list)
+
     @classmethod
-    def from_points(cls, points) -> "Branch":
-        """Collect a list of :class:`BranchPoint`."""
+    def from_points(cls, points, fold_tol: float = FOLD_TOL) -> "Branch":
+        """Collect a list of :class:`BranchPoint`; folds closer than ``fold_tol`` (relative
+        to ``|p|``) along the branch are merged (:func:`merge_folds`)."""
         points = list(points)
         p = np.array([q.p for q in points])
         z = np.array([q.z for q in points])
         stable = np.array([True if q.stable is None else q.stable for q in points])
         mm = np.array([np.nan if q.multipliers is None else np.max(np.abs(q.multipliers))
                        for q in points])
-        flags = [(q.index, f) for q in points for f in q.flags]
-        folds = [q.fold_p for q in points if q.fold_p is not None]
-        return cls(p, z, stable, mm, flags, folds)
+        found = [(q.index, q.fold_p) for q in points if q.fold_p is not None]
+        kept = merge_folds(found, fold_tol)
+        drop = {i for i, _ in found} - {i for i, _ in kept}
+        flags = [(q.index, f) for q in points for f in q.flags
+                 if not (f == "fold" and q.index in drop)]
+        folds = [f for _, f in kept]
+        pds = [q.period_doubling for q in points if q.period_doubling is not None]
+        return cls(p, z, stable, mm, flags, folds, pds)
+
+
+def merge_folds(folds, tol: float = FOLD_TOL) -> list:
+    """Merge runs of consecutive folds ``(index, p)`` whose parameters lie within ``tol |p|`` of
+    the previous one: each sign change of ``dp/ds`` reverses the branch, so an odd run is one
+    fold (kept: its middle member) and an even run none (the branch goes on in the same
+    direction). Returns the kept ``(index, p)``."""
+    out, run = [], []
+    for item in folds:
+        if run and abs(item[1] - run[-1][1]) <= tol * max(abs(item[1]), abs(run[-1][1]), 1e-300):
+            run.append(item)
+            continue
+        if len(run) % 2:
+            out.append(run[len(run) // 2])
+        run = [item]
+    if len(run) % 2:
+        out.append(run[len(run) // 2])
+    return out
 
 
 # ---------------------------------------------------------------------------- HB adaptor
@@ -203,6 +242,7 @@ class HBProblem:
     def __call__(self, z: np.ndarray, p: float, jac: bool = True):
         """``(R, dR/dz, dR/dp)`` (the latter two None when ``jac`` is False)."""
         sys = self.system_at(p)
+        self.basis = self.basis.for_force(sys.nonlinear)     # AFT grid fit for kinks
         s = self._scale(sys)
         if self.analytic:
             r, J, rp = hb_residual(sys, self.basis, z, jacobian=jac, d_omega=jac)
@@ -389,11 +429,58 @@ def _step(fun, st, ds_min, ds_max, tol, maxiter, target_iter, growth, max_turn, 
                 kind = "multiplier+1" if kind == "fold" else kind
                 if kind not in flags:
                     flags.append(kind)
+    pd = None
+    if "period-doubling" in flags and refine_folds:
+        pd = _locate_period_doubling(fun, st, u0, ds, tol, maxiter, stability, mult, p)
     ds_next = ds * growth if it <= target_iter else ds * 0.7
     ds_next = float(min(max(ds_next, ds_min), ds_max))
     new = ContinuationState(z, float(p), t_new, ds_next, st.index + 1, sz, sp, st.direction,
                             np.zeros(0, complex) if mult is None else mult)
-    return BranchPoint(st.index + 1, float(p), z, it, nr, mult, stable, flags, fold_p, new)
+    return BranchPoint(st.index + 1, float(p), z, it, nr, mult, stable, flags, fold_p, new, pd)
+
+
+def _minus_one_distance(mult, angle_tol=0.2):
+    """``|mu| - 1`` of the largest multiplier near the negative real axis (``|arg mu| > pi -
+    angle_tol``); -1 if there is none. Changes sign where a real multiplier crosses -1."""
+    mult = np.asarray(mult)
+    near = mult[np.abs(np.angle(mult)) > np.pi - angle_tol]
+    return float(np.abs(near).max() - 1.0) if near.size else -1.0
+
+
+def _locate_period_doubling(fun, st, u0, ds, tol, maxiter, stability, mult_end, p_end_step,
+                            iters=40):
+    """Illinois regula falsi on :func:`_minus_one_distance` of the multipliers along the previous
+    tangent from ``u0`` (trial points corrected onto the branch, as for folds). Returns
+    ``(p, mu)`` with ``mu`` the multiplier nearest -1 at the located point."""
+    a, fa = 0.0, _minus_one_distance(st.multipliers)
+    b, fb = ds, _minus_one_distance(mult_end)
+    if not (fa * fb < 0):
+        return 0.5 * (st.p + p_end_step), complex(-1.0)
+    best, side = None, 0
+    for _ in range(iters):
+        s = (a * fb - b * fa) / (fb - fa)
+        if not (a < s < b):
+            s = 0.5 * (a + b)
+        out = _correct(fun, st, u0 + s * st.tangent, st.tangent, tol, maxiter)
+        if isinstance(out, str):
+            break
+        z, p, _, _, _ = out
+        m = np.asarray(stability(z, p))
+        g = _minus_one_distance(m)
+        best = (float(p), complex(m[np.argmin(np.abs(m + 1.0))]))
+        if abs(g) < 1e-12 or (b - a) < 1e-12 * ds:
+            break
+        if np.sign(g) == np.sign(fa):
+            a, fa = s, g
+            if side == -1:
+                fb *= 0.5
+            side = -1
+        else:
+            b, fb = s, g
+            if side == 1:
+                fa *= 0.5
+            side = 1
+    return best if best is not None else (0.5 * (st.p + p_end_step), complex(-1.0))
 
 
 def _locate_fold(fun, st, u0, ds, t_end, tol, maxiter, p_end_step, iters=30):

@@ -42,6 +42,11 @@ class DeadZoneSprings:
         Viscous coefficient acting while the spring is in contact.
     """
 
+    #: Piecewise linear: harmonic balance uses the finer AFT grid of
+    #: :data:`solvers.hb.basis.OVERSAMPLING_KINKS`.
+    has_kinks = True
+
+
     def __init__(self, B, k_samples, e_samples=None, backlash=np.inf, c_samples=None):
         self.B = np.atleast_2d(np.asarray(B, dtype=float))
         n_c = self.B.shape[0]

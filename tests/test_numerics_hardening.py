@@ -108,3 +108,63 @@ def test_dte_at_a_parametric_resonance_says_the_periodic_solution_is_unstable(tm
     with pytest.raises(DTEFailed, match=r"no periodic steady state.*periodic solution at "
                                         r"19893 rpm is unstable: max \|Floquet multiplier\| = 1\.14"):
         m.dte("19893 rpm", "100 N*m", method="transient", max_periods=30, **kw)
+
+
+# ----------------------------------------------------------------------------- items 19, 20
+def test_folds_are_not_duplicated_and_the_aft_grid_follows_the_kinks():
+    """Backlash oscillator (solvers.ode.examples, F_a = 0.05) over W = 0.5..1.5, H = 30. With
+    256 AFT samples the sampled Jacobian flips dp/ds three times within 1.2e-4 of the lower
+    fold: four folds before; merged (FOLD_TOL = 1e-3 relative), two, equal to the run on
+    512 samples to 5e-5 (AFT converges at first order at the kink: the 256-sample error).
+    Without a given n_time a dead-zone law gets 16 H samples (512 here)."""
+    from solvers.continuation import Branch, HBProblem, continuation, merge_folds
+    from solvers.hb import HarmonicBasis, solve_hb
+    from solvers.ode.examples import backlash_oscillator
+    assert merge_folds([(1, 0.8), (5, 0.70799), (6, 0.70809), (7, 0.70810)]) == \
+        [(1, 0.8), (6, 0.70809)]
+    assert merge_folds([(1, 0.8), (5, 0.70799), (6, 0.70809)]) == [(1, 0.8)]
+    folds = {}
+    for nt in (256, 512):
+        basis = HarmonicBasis(1, 30, n_time=nt)
+        s0 = solve_hb(backlash_oscillator(0.5), basis)
+        prob = HBProblem(backlash_oscillator, basis)
+        folds[nt] = Branch.from_points(continuation(prob, s0.z, 0.5, 1.5, ds=0.02,
+                                                    ds_max=0.1)).folds
+    assert len(folds[256]) == 2 and len(folds[512]) == 2
+    assert np.abs(np.array(folds[256]) - folds[512]).max() < 5e-5
+    assert solve_hb(backlash_oscillator(0.5), 30).basis.n_time == 512
+    assert solve_hb(backlash_oscillator(0.5), 30, n_time=256).basis.n_time == 256
+    assert HarmonicBasis(1, 30).for_force(None).n_time == 256
+
+
+def test_period_doublings_are_located_like_folds():
+    """Forced damped Mathieu oscillator x'' + 0.02 x' + (1 + 0.4 cos wt) x = 0.1 cos wt, HB
+    continuation over w = 1.6..2.4 (linear, H = 12): the periodic solution loses stability
+    through -1 entering the primary tongue and regains it leaving. Both period doublings are
+    located (Hill's multipliers) and equal the zeros of det(Phi + I) of the monodromy matrix
+    (solvers.floquet, time integration: independent of HB) to 1e-9; the multiplier there is -1
+    to 1e-9."""
+    from scipy.optimize import brentq
+    from solvers.continuation import Branch, HBProblem, continuation, omega_sweep
+    from solvers.floquet import boundary_function, monodromy
+    from solvers.hb import HarmonicBasis, solve_hb
+    tau = 2 * np.pi * np.arange(16) / 16
+
+    def mathieu(w):
+        return PeriodicSystem(np.eye(1), 0.02 * np.eye(1), (1 + 0.4 * np.cos(tau))[:, None, None],
+                              (0.1 * np.cos(tau))[:, None], omega=w)
+    basis = HarmonicBasis(1, 12)
+    s0 = solve_hb(mathieu(1.6), basis, z0=np.zeros(basis.size))
+    prob = HBProblem(omega_sweep(mathieu(1.6)), basis)
+    br = Branch.from_points(continuation(prob, s0.z, 1.6, 2.4, ds=0.02, ds_max=0.05,
+                                         stability=prob.stability))
+    assert [f for _, f in br.flags] == ["period-doubling"] * 2
+
+    def f(w):
+        return boundary_function(monodromy(mathieu(w)), "-1")
+    ws = np.linspace(1.6, 2.4, 41)
+    v = [f(w) for w in ws]
+    ref = [brentq(f, ws[i], ws[i + 1], xtol=1e-13) for i in range(40) if v[i] * v[i + 1] < 0]
+    assert len(ref) == 2 and len(br.period_doublings) == 2
+    for (p, mu), r in zip(br.period_doublings, ref):
+        assert abs(p - r) < 1e-9 and abs(mu + 1) < 1e-9

@@ -30,10 +30,27 @@ from __future__ import annotations
 import numpy as np
 
 
-def _default_n_time(harmonics: int) -> int:
-    # Oversampled (>= 8 H) power of two: aliasing of piecewise-linear forces stays small and
-    # the Jacobian's harmonic differences |k - m| <= 2H never alias.
-    return int(2 ** np.ceil(np.log2(max(8 * harmonics, 32))))
+#: AFT oversampling of a smooth force law (samples per harmonic, at least 32 samples).
+OVERSAMPLING = 8
+#: ... and of a force law with kinks (``has_kinks``: dead-zone springs). Around a kink AFT
+#: converges at first order in ``1 / n_time`` (the switching instant is resolved to a sample),
+#: and the sampled Jacobian jumps each time a switch crosses a sample; near a fold, where
+#: ``dp/ds`` is small, those jumps flip its sign: with H = 30 and 8 H (256) samples the backlash
+#: oscillator of :mod:`solvers.ode.examples` shows three folds within 1.2e-4 of one true fold,
+#: with 16 H (512) the two true ones (issue 13 item 19; tests/test_numerics_hardening.py).
+OVERSAMPLING_KINKS = 16
+
+
+def _default_n_time(harmonics: int, kinks: bool = False) -> int:
+    # Oversampled power of two: aliasing of piecewise-linear forces stays small and the
+    # Jacobian's harmonic differences |k - m| <= 2H never alias.
+    over = OVERSAMPLING_KINKS if kinks else OVERSAMPLING
+    return int(2 ** np.ceil(np.log2(max(over * harmonics, 2 * over if kinks else 32))))
+
+
+def has_kinks(force_law) -> bool:
+    """Whether a nonlinear force law is piecewise smooth (its ``has_kinks`` attribute)."""
+    return bool(getattr(force_law, "has_kinks", False))
 
 
 class HarmonicBasis:
@@ -50,7 +67,9 @@ class HarmonicBasis:
     n_time : int, optional
         Number of samples per solution period for alternating frequency-time (AFT).
         Must exceed ``4 H`` (no aliasing of Jacobian harmonics); default: a power of two
-        ``>= 8 H`` (at least 32).
+        ``>= 8 H`` (at least 32), raised to ``>= 16 H`` for a force law with kinks by
+        :meth:`for_force` (which :func:`~solvers.hb.solve.solve_hb` and the continuation's
+        :class:`~solvers.continuation.HBProblem` apply; a given ``n_time`` is kept).
     """
 
     def __init__(self, n: int, harmonics: int, nu: int = 1, n_time: int | None = None):
@@ -63,6 +82,7 @@ class HarmonicBasis:
         self.n = int(n)
         self.H = int(harmonics)
         self.nu = int(nu)
+        self.n_time_given = n_time is not None
         self.n_time = _default_n_time(self.H) if n_time is None else int(n_time)
         if self.n_time <= 4 * self.H:
             raise ValueError(f"n_time = {self.n_time}: must be > 4 H = {4 * self.H}")
@@ -95,6 +115,19 @@ class HarmonicBasis:
     def period(self, omega: float) -> float:
         """Solution period ``2 pi nu / omega`` [s]."""
         return 2.0 * np.pi * self.nu / float(omega)
+
+    def for_force(self, force_law) -> "HarmonicBasis":
+        """This basis, or with the default AFT grid of a force law with kinks
+        (:data:`OVERSAMPLING_KINKS`) when ``n_time`` was not given and ``force_law`` has kinks.
+        The coefficient layout is the same."""
+        if self.n_time_given or not has_kinks(force_law):
+            return self
+        n_time = _default_n_time(self.H, kinks=True)
+        if n_time <= self.n_time:
+            return self
+        out = HarmonicBasis(self.n, self.H, self.nu, n_time)
+        out.n_time_given = False
+        return out
 
     def with_harmonics(self, harmonics: int) -> "HarmonicBasis":
         """Same ``n``, ``nu``, a new ``H`` (and the default AFT grid for it)."""

@@ -278,7 +278,8 @@ def solve_hb(system: PeriodicSystem, harmonics: int | HarmonicBasis, z0: Optiona
     maxiter : int
         Newton iterations.
     n_time : int, optional
-        AFT samples per period (see :class:`HarmonicBasis`).
+        AFT samples per period (see :class:`HarmonicBasis`; default finer for a force law with
+        kinks, :meth:`HarmonicBasis.for_force`).
     method : str
         Linear solver for a linear system (see :func:`solve_ltv`).
 
@@ -290,6 +291,7 @@ def solve_hb(system: PeriodicSystem, harmonics: int | HarmonicBasis, z0: Optiona
     """
     basis = harmonics if isinstance(harmonics, HarmonicBasis) else \
         HarmonicBasis(system.n, harmonics, nu, n_time)
+    basis = basis.for_force(system.nonlinear)
     if system.nonlinear is None and z0 is None:
         return solve_ltv(system, basis.H, basis.nu, method=method)
     with single_blas_thread():
