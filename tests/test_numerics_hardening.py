@@ -168,3 +168,29 @@ def test_period_doublings_are_located_like_folds():
     assert len(ref) == 2 and len(br.period_doublings) == 2
     for (p, mu), r in zip(br.period_doublings, ref):
         assert abs(p - r) < 1e-9 and abs(mu + 1) < 1e-9
+
+
+# ----------------------------------------------------------------------------- item 18
+@pytest.mark.parametrize("H", [10, 20, 40])
+def test_hb_past_the_softened_resonance_converges_from_a_lagging_start(H):
+    """backlash_oscillator(0.9, F_a = 0.05): the orbit lags the forcing by ~150 deg (past the
+    resonance the contact loss softens) while the full-contact linear start is in phase: before,
+    no convergence at any H. Now the softer linear starts are tried; the orbit equals the one by
+    shooting (Newton on the period map of the time integration, started from a transient --
+    independent of HB) to 2e-3 of its amplitude at H = 10 and 2e-4 from H = 20 (HB truncation)."""
+    from solvers.hb import HarmonicBasis, solve_hb
+    from solvers.ode.examples import backlash_oscillator
+    sy = backlash_oscillator(0.9, F_a=0.05)
+    hb = solve_hb(sy, HarmonicBasis(1, H))
+    assert hb.residual_norm < 1e-10
+    ref = periodic_orbit(sy, transient_periods=60)
+    x = hb.response(ref.t)[:, 0]
+    err = np.abs(x - ref.x[:, 0]).max() / np.ptp(ref.x[:, 0])
+    assert err < (2e-3 if H == 10 else 2e-4), err
+
+
+def test_hb_failure_says_the_point_may_lie_past_a_fold():
+    from solvers.hb import solve_hb
+    from solvers.ode.examples import backlash_oscillator
+    with pytest.raises(SolverError, match="past a fold.*continuation"):
+        solve_hb(backlash_oscillator(0.9, F_a=0.05), 20, maxiter=1)

@@ -27,6 +27,12 @@ from .reduction import modal_reduction
 from .residual import hb_residual
 from .threads import single_blas_thread
 
+#: Contact-stiffness scales of the linear starts tried in turn by :func:`solve_hb` (dead-zone
+#: springs): full contact first, then softer ones whose response lags the forcing more, as an
+#: orbit past a softened resonance does (issue 13 item 18); their mean is the full-contact one
+#: (the static deflection under the mean load).
+GUESS_STIFFNESS_SCALES = (1.0, 0.8, 0.6, 0.4)
+
 _AUTO_GMRES_SIZE = 1500   # n (2H+1) above which "auto" tries GMRES before the banded LU
 
 
@@ -234,18 +240,22 @@ def sweep_ltv(system_at, params, harmonics: int, nu: int = 1, method: str = "gmr
             yield HBSolution(basis.to_real(X), basis, system.omega, float(res), 0, method)
 
 
-def contact_guess(system: PeriodicSystem, basis: HarmonicBasis) -> np.ndarray:
+def contact_guess(system: PeriodicSystem, basis: HarmonicBasis,
+                  stiffness_scale: float = 1.0) -> np.ndarray:
     """Starting coefficients: the linear response with every dead-zone spring engaged.
 
     For :class:`DeadZoneSprings` the springs are replaced by linear ones acting on
-    ``B x - e(tau)`` (front contact); otherwise the nonlinear force is dropped.
+    ``B x - e(tau)`` (front contact), of stiffness ``stiffness_scale k``; otherwise the
+    nonlinear force is dropped. A scale below 1 stands for the softer effective stiffness of a
+    mesh that loses contact part of the time: its linear response lags the forcing as an orbit
+    past the (softened) resonance does.
     """
     nl = system.nonlinear
     lin = dataclasses.replace(system, nonlinear=None)
     if isinstance(nl, DeadZoneSprings):
         n_tau = max(nl.k_samples.shape[0], system.K_samples.shape[0], system.F_samples.shape[0])
         tau = 2 * np.pi * np.arange(n_tau) / n_tau
-        k = linear_interpolate(nl.k_samples, tau)
+        k = stiffness_scale * linear_interpolate(nl.k_samples, tau)
         e = linear_interpolate(nl.e_samples, tau)
         Kt = trig_interpolate(system.K_samples, tau) + np.einsum("ci,tc,cj->tij", nl.B, k, nl.B)
         Ft = trig_interpolate(system.F_samples, tau) + (k * e) @ nl.B
@@ -270,7 +280,9 @@ def solve_hb(system: PeriodicSystem, harmonics: int | HarmonicBasis, z0: Optiona
     harmonics : int or HarmonicBasis
         ``H``, or a ready basis (then ``nu`` and ``n_time`` are taken from it).
     z0 : array, optional
-        Starting coefficients; default :func:`contact_guess`.
+        Starting coefficients; default :func:`contact_guess`, and if Newton fails from it, the
+        softer linear starts of :data:`GUESS_STIFFNESS_SCALES` in turn (the error then says the
+        point may lie past a fold and continuation is needed).
     nu : int
         Subharmonic order of the sought solution.
     tol : float
@@ -294,13 +306,34 @@ def solve_hb(system: PeriodicSystem, harmonics: int | HarmonicBasis, z0: Optiona
     basis = basis.for_force(system.nonlinear)
     if system.nonlinear is None and z0 is None:
         return solve_ltv(system, basis.H, basis.nu, method=method)
+    where = f"omega = {system.omega:.9g}"
     with single_blas_thread():
         op = LTVOperator(system, basis)
         scale = _forcing_scale(op, basis)
-        z = contact_guess(system, basis) if z0 is None else np.array(z0, dtype=float)
-        z, res, it = newton(lambda zz, jac: hb_residual(system, basis, zz, jac, operator=op)[:2],
-                            z, tol * scale, maxiter, where=f"omega = {system.omega:.9g}")
-    return HBSolution(z, basis, system.omega, res / scale, it, "newton")
+
+        def fun(zz, jac):
+            return hb_residual(system, basis, zz, jac, operator=op)[:2]
+        if z0 is not None:
+            z, res, it = newton(fun, np.array(z0, dtype=float), tol * scale, maxiter, where=where)
+            return HBSolution(z, basis, system.omega, res / scale, it, "newton")
+        scales = GUESS_STIFFNESS_SCALES if isinstance(system.nonlinear, DeadZoneSprings) else (1.0,)
+        first, mean = None, None
+        for g in scales:
+            guess = contact_guess(system, basis, g)
+            if mean is None:
+                mean = guess[:basis.n].copy()
+            guess[:basis.n] = mean
+            try:
+                z, res, it = newton(fun, guess, tol * scale, maxiter, where=where)
+                return HBSolution(z, basis, system.omega, res / scale, it, "newton")
+            except SolverError as exc:
+                first = first or exc
+    raise SolverError(f"{first}; also from the linear starts with the contact stiffness scaled "
+                      f"by {', '.join(f'{g:g}' for g in scales[1:])} (responses that lag the "
+                      "forcing more)" * (len(scales) > 1) + ": the point may lie past a fold "
+                      "of the frequency response, where this start is on another branch; give "
+                      "z0 from a neighbouring solution or follow the branch by continuation "
+                      "(solvers.continuation)") from None
 
 
 def newton(fun, z, atol, maxiter, where="", armijo=1e-4, min_step=2.0 ** -12):
