@@ -17,14 +17,21 @@ from typing import Iterator, Optional
 import numpy as np
 
 from ..errors import SolverError
-from ..fourier import linear_interpolate, trig_interpolate
+from ..fourier import fourier_coefficients, linear_interpolate, trig_interpolate
 from ..nonlinear import DeadZoneSprings
 from ..periodic import PeriodicSystem
+from ..reduction import RigidSplit, split_rigid
 from .basis import HarmonicBasis
 from .operator import LTVOperator, PencilInverse, stiffness_and_forcing_harmonics
 from .reduction import modal_reduction
 from .residual import hb_residual
 from .threads import single_blas_thread
+
+#: Contact-stiffness scales of the linear starts tried in turn by :func:`solve_hb` (dead-zone
+#: springs): full contact first, then softer ones whose response lags the forcing more, as an
+#: orbit past a softened resonance does (issue 13 item 18); their mean is the full-contact one
+#: (the static deflection under the mean load).
+GUESS_STIFFNESS_SCALES = (1.0, 0.8, 0.6, 0.4)
 
 _AUTO_GMRES_SIZE = 1500   # n (2H+1) above which "auto" tries GMRES before the banded LU
 
@@ -123,12 +130,23 @@ def solve_ltv(system: PeriodicSystem, harmonics: int, nu: int = 1, method: str =
     Returns
     -------
     HBSolution
+
+    Notes
+    -----
+    Rigid-body motions of the mean that every sample keeps free (a free torsional pair) make
+    the ``k = 0`` block singular. They are split off exactly (:func:`solvers.reduction.split_rigid`):
+    the elastic part is solved on the elastic modes, the rigid part is ``-F_{r,k} / (k Omega)^2``
+    with the stated condition ``U^T M <x> = 0`` (zero mean rigid displacement), so every
+    ``method`` gives the same answer. A mean load on such a motion is a :class:`SolverError`.
     """
     if system.nonlinear is not None:
         raise ValueError("solve_ltv: system has a nonlinear force; use solve_hb")
     Phi = None
     if modes is not None:
         system, Phi = modal_reduction(system, modes)
+    split = split_rigid(system)
+    if split is not None:
+        return _solve_split(system, split, harmonics, nu, method, rtol, Phi)
     basis = HarmonicBasis(system.n, harmonics, nu)
     if method == "auto":
         method = "gmres" if basis.size > _AUTO_GMRES_SIZE else "banded"
@@ -138,6 +156,33 @@ def solve_ltv(system: PeriodicSystem, harmonics: int, nu: int = 1, method: str =
         X = 0.5 * (X + np.conj(X[::-1]))            # exact conjugate symmetry
         res = np.linalg.norm(basis.project(op.apply(X) - op.F)) / _forcing_scale(op, basis)
     return HBSolution(basis.to_real(X), basis, system.omega, float(res), 0, method, Phi)
+
+
+def rigid_harmonics(split: RigidSplit, basis: HarmonicBasis, omega: float) -> np.ndarray:
+    """Complex harmonics (2H+1, r) of the free rigid coordinates ``q_r'' = U^T F(tau)`` with
+    zero mean (the condition of :class:`~solvers.reduction.RigidSplit`)."""
+    H, nu = basis.H, basis.nu
+    r = split.n_rigid
+    Q = np.zeros((2 * H + 1, r), dtype=complex)
+    qF = min((split.f_rigid.shape[0] - 1) // 2, H // nu)
+    Fh = fourier_coefficients(split.f_rigid, qF)
+    Om = basis.solution_frequency(omega)
+    for h in range(-qF, qF + 1):
+        if h:
+            Q[H + nu * h] = -Fh[qF + h] / (nu * h * Om) ** 2
+    return Q
+
+
+def _solve_split(system, split, harmonics, nu, method, rtol, Phi):
+    el = solve_ltv(split.elastic, harmonics, nu, method=method, rtol=rtol)
+    basis = HarmonicBasis(system.n, harmonics, nu)
+    Xe = el.basis.to_complex(el.z)
+    X = split.physical(rigid_harmonics(split, basis, system.omega), Xe)
+    X = 0.5 * (X + np.conj(X[::-1]))
+    with single_blas_thread():
+        op = LTVOperator(system, basis)
+        res = np.linalg.norm(basis.project(op.apply(X) - op.F)) / _forcing_scale(op, basis)
+    return HBSolution(basis.to_real(X), basis, system.omega, float(res), 0, el.method, Phi)
 
 
 def sweep_ltv(system_at, params, harmonics: int, nu: int = 1, method: str = "gmres",
@@ -195,18 +240,22 @@ def sweep_ltv(system_at, params, harmonics: int, nu: int = 1, method: str = "gmr
             yield HBSolution(basis.to_real(X), basis, system.omega, float(res), 0, method)
 
 
-def contact_guess(system: PeriodicSystem, basis: HarmonicBasis) -> np.ndarray:
+def contact_guess(system: PeriodicSystem, basis: HarmonicBasis,
+                  stiffness_scale: float = 1.0) -> np.ndarray:
     """Starting coefficients: the linear response with every dead-zone spring engaged.
 
     For :class:`DeadZoneSprings` the springs are replaced by linear ones acting on
-    ``B x - e(tau)`` (front contact); otherwise the nonlinear force is dropped.
+    ``B x - e(tau)`` (front contact), of stiffness ``stiffness_scale k``; otherwise the
+    nonlinear force is dropped. A scale below 1 stands for the softer effective stiffness of a
+    mesh that loses contact part of the time: its linear response lags the forcing as an orbit
+    past the (softened) resonance does.
     """
     nl = system.nonlinear
     lin = dataclasses.replace(system, nonlinear=None)
     if isinstance(nl, DeadZoneSprings):
         n_tau = max(nl.k_samples.shape[0], system.K_samples.shape[0], system.F_samples.shape[0])
         tau = 2 * np.pi * np.arange(n_tau) / n_tau
-        k = linear_interpolate(nl.k_samples, tau)
+        k = stiffness_scale * linear_interpolate(nl.k_samples, tau)
         e = linear_interpolate(nl.e_samples, tau)
         Kt = trig_interpolate(system.K_samples, tau) + np.einsum("ci,tc,cj->tij", nl.B, k, nl.B)
         Ft = trig_interpolate(system.F_samples, tau) + (k * e) @ nl.B
@@ -231,7 +280,9 @@ def solve_hb(system: PeriodicSystem, harmonics: int | HarmonicBasis, z0: Optiona
     harmonics : int or HarmonicBasis
         ``H``, or a ready basis (then ``nu`` and ``n_time`` are taken from it).
     z0 : array, optional
-        Starting coefficients; default :func:`contact_guess`.
+        Starting coefficients; default :func:`contact_guess`, and if Newton fails from it, the
+        softer linear starts of :data:`GUESS_STIFFNESS_SCALES` in turn (the error then says the
+        point may lie past a fold and continuation is needed).
     nu : int
         Subharmonic order of the sought solution.
     tol : float
@@ -239,7 +290,8 @@ def solve_hb(system: PeriodicSystem, harmonics: int | HarmonicBasis, z0: Optiona
     maxiter : int
         Newton iterations.
     n_time : int, optional
-        AFT samples per period (see :class:`HarmonicBasis`).
+        AFT samples per period (see :class:`HarmonicBasis`; default finer for a force law with
+        kinks, :meth:`HarmonicBasis.for_force`).
     method : str
         Linear solver for a linear system (see :func:`solve_ltv`).
 
@@ -251,15 +303,37 @@ def solve_hb(system: PeriodicSystem, harmonics: int | HarmonicBasis, z0: Optiona
     """
     basis = harmonics if isinstance(harmonics, HarmonicBasis) else \
         HarmonicBasis(system.n, harmonics, nu, n_time)
+    basis = basis.for_force(system.nonlinear)
     if system.nonlinear is None and z0 is None:
         return solve_ltv(system, basis.H, basis.nu, method=method)
+    where = f"omega = {system.omega:.9g}"
     with single_blas_thread():
         op = LTVOperator(system, basis)
         scale = _forcing_scale(op, basis)
-        z = contact_guess(system, basis) if z0 is None else np.array(z0, dtype=float)
-        z, res, it = newton(lambda zz, jac: hb_residual(system, basis, zz, jac, operator=op)[:2],
-                            z, tol * scale, maxiter, where=f"omega = {system.omega:.9g}")
-    return HBSolution(z, basis, system.omega, res / scale, it, "newton")
+
+        def fun(zz, jac):
+            return hb_residual(system, basis, zz, jac, operator=op)[:2]
+        if z0 is not None:
+            z, res, it = newton(fun, np.array(z0, dtype=float), tol * scale, maxiter, where=where)
+            return HBSolution(z, basis, system.omega, res / scale, it, "newton")
+        scales = GUESS_STIFFNESS_SCALES if isinstance(system.nonlinear, DeadZoneSprings) else (1.0,)
+        first, mean = None, None
+        for g in scales:
+            guess = contact_guess(system, basis, g)
+            if mean is None:
+                mean = guess[:basis.n].copy()
+            guess[:basis.n] = mean
+            try:
+                z, res, it = newton(fun, guess, tol * scale, maxiter, where=where)
+                return HBSolution(z, basis, system.omega, res / scale, it, "newton")
+            except SolverError as exc:
+                first = first or exc
+    raise SolverError(f"{first}; also from the linear starts with the contact stiffness scaled "
+                      f"by {', '.join(f'{g:g}' for g in scales[1:])} (responses that lag the "
+                      "forcing more)" * (len(scales) > 1) + ": the point may lie past a fold "
+                      "of the frequency response, where this start is on another branch; give "
+                      "z0 from a neighbouring solution or follow the branch by continuation "
+                      "(solvers.continuation)") from None
 
 
 def newton(fun, z, atol, maxiter, where="", armijo=1e-4, min_step=2.0 ** -12):

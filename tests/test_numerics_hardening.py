@@ -1,0 +1,196 @@
+"""Issue 13, numerics items: free rigid-body motions, start and folds of harmonic balance, period
+doublings, the interpolation of contact-spring samples, flags of unstable periodic solutions."""
+
+import numpy as np
+import pytest
+
+from solvers.errors import SolverError
+from solvers.hb import solve_ltv
+from solvers.periodic import PeriodicSystem
+from solvers.shooting import periodic_orbit
+
+
+# ----------------------------------------------------------------------------- item 17
+def _free_pair(w, mean_rigid_load=0.0):
+    """The textbook torsional pair without shafts (2 DOF, semi-definite), issue 13 item 17."""
+    t = 2 * np.pi * np.arange(16) / 16
+    g = np.array([1.0, -1.0])
+    k = 1 + 0.2 * np.cos(t)
+    f = 1.1 + k * np.cos(t) - 0.1 * w * np.sin(t)
+    F = f[:, None] * g + mean_rigid_load * np.array([1.0, 1.0])
+    s = PeriodicSystem(2 * np.eye(2), 0.1 * np.outer(g, g), k[:, None, None] * np.outer(g, g), F,
+                       omega=w)
+    # the relative coordinate y = x1 - x2 obeys y'' + 0.1 y' + k(tau) y = f(tau) (1 DOF, definite)
+    rel = PeriodicSystem(np.eye(1), 0.1 * np.eye(1), k[:, None, None], f[:, None], omega=w)
+    return s, rel
+
+
+@pytest.mark.parametrize("w", [0.5, 0.8, 1.1, 1.0])
+def test_free_pair_hb_banded_dense_and_shooting_agree(w):
+    """Before: "banded operator singular" at 0.5, 0.8, 1.1 and an arbitrary, solver-dependent
+    rigid mean at 1.0. Now the rigid motion is split off with zero mean: banded == dense to
+    round-off; the relative coordinate equals the 1-DOF reduced model integrated by shooting
+    (an independent method: Gauss-Legendre time integration) to 1e-11 (both at ~1e-14); the
+    mean rigid displacement is zero."""
+    s, rel = _free_pair(w)
+    zb = solve_ltv(s, 20, method="banded")
+    zd = solve_ltv(s, 20, method="dense")
+    assert np.abs(zb.z - zd.z).max() < 1e-12
+    assert zb.residual_norm < 1e-12
+    ref = periodic_orbit(rel)
+    x = zb.response(ref.t)
+    assert np.abs((x[:, 0] - x[:, 1]) - ref.x[:, 0]).max() < 1e-11
+    assert abs(zb.z[0] + zb.z[1]) < 1e-14            # <x1 + x2> = 0: the stated condition
+    orb = periodic_orbit(s)                          # shooting: also singular before
+    assert np.abs(orb.x - x).max() < 1e-11
+    assert abs(orb.max_multiplier - 1.0) < 1e-12     # the free motion's multiplier 1
+    el = np.sort(np.abs(orb.multipliers))[:2]
+    assert np.allclose(el, np.sort(np.abs(ref.multipliers)), rtol=1e-10)
+
+
+def test_free_pair_reduced_and_mean_load():
+    s, rel = _free_pair(0.8)
+    full = solve_ltv(s, 20)
+    red = solve_ltv(s, 20, modes=2)
+    assert np.abs(red.physical() - full.z).max() < 1e-12
+    loaded, _ = _free_pair(0.8, mean_rigid_load=0.3)
+    with pytest.raises(SolverError, match="free rigid-body motion"):
+        solve_ltv(loaded, 20)
+
+
+# ----------------------------------------------------------------------------- item 12
+def test_stability_on_a_constant_mesh_says_nothing_varies():
+    """Contact ratio 2.0 makes the rectangular line-mesh stiffness constant (two pairs always),
+    and a variation scale of 0 removes it: before, the chart said "no unstable point"; now the
+    call is refused saying that nothing varies. The case itself (1.6) still charts."""
+    import gearsim
+    from gearsim.errors import CaseError
+    from test_stability_chart import RIGID_LTV
+    const = gearsim.load(RIGID_LTV.replace("contact_ratio = 1.6", "contact_ratio = 2.0"))
+    with pytest.raises(CaseError, match="constant over the mesh cycle.*no parametric"):
+        const.stability("1000:2000:3rpm", None, modes=5)
+    with pytest.raises(CaseError, match="at every meshes\\[0\\].damping_ratio value"):
+        const.stability("1000:2000:3rpm", {"meshes[0].damping_ratio": [0.0, 0.02]}, modes=5)
+    case = gearsim.load(RIGID_LTV)
+    with pytest.raises(CaseError, match="stiffness_variation = 0 everywhere"):
+        case.stability("1000:2000:3rpm", {"mesh.stiffness_variation": [0.0]}, modes=5)
+    assert case.stability("1000:2000:3rpm", {"mesh.stiffness_variation": [0.0, 1.0]},
+                          modes=5).summary()["n_regions"] == 0
+
+
+# ----------------------------------------------------------------------------- item 13
+def test_dte_at_a_parametric_resonance_says_the_periodic_solution_is_unstable(tmp_path):
+    """The rigid spur pair of the stability chart at 19893 rpm (mesh frequency 2 f6, inside the
+    primary region of the mesh mode; 1 % modal damping): shooting finds the periodic orbit and
+    its multipliers, max |mu| = 1.14 > 1. The result carries the flag and the warning (also
+    through save/load), and the transient, which cannot settle there, says
+    the orbit is unstable instead of only "lightly damped / subharmonic / chaotic". Reference for
+    the multiplier: the stability chart's Floquet (monodromy on the reduced model) at the same
+    point and variation, to 1e-3 (different reductions: 5 modes against modes below 20 kHz)."""
+    import gearsim
+    from gearsim.analyses.dte import DTEFailed, DTEResult, UnstableSolutionWarning
+    from gearsim.cli import main
+    from test_stability_chart import RIGID_LTV
+    m = gearsim.load(RIGID_LTV)
+    kw = dict(damping=0.01, max_frequency="20 kHz")
+    with pytest.warns(UnstableSolutionWarning, match="unstable: max |Floquet"):
+        r = m.dte("19893 rpm", "100 N*m", **kw)
+    assert r.max_multiplier > 1.1 and r.stable is False
+    assert "unstable" in r.summary()["warnings"][0] and r.summary()["stable"] is False
+    chart = m.stability("19893 rpm", None, modes=5, damping=0.01)
+    assert abs(chart.summary()["max_multiplier"] - r.max_multiplier) < 1e-3 * r.max_multiplier
+    r.save(tmp_path / "d.nc")
+    from gearsim.results.base import open_result
+    back = open_result(str(tmp_path / "d.nc"))
+    assert isinstance(back, DTEResult) and back.warnings == r.warnings
+    ok = m.dte("3000 rpm", "100 N*m", **kw)
+    assert ok.stable is True and ok.warnings == []
+    with pytest.raises(DTEFailed, match=r"no periodic steady state.*periodic solution at "
+                                        r"19893 rpm is unstable: max \|Floquet multiplier\| = 1\.14"):
+        m.dte("19893 rpm", "100 N*m", method="transient", max_periods=30, **kw)
+
+
+# ----------------------------------------------------------------------------- items 19, 20
+def test_folds_are_not_duplicated_and_the_aft_grid_follows_the_kinks():
+    """Backlash oscillator (solvers.ode.examples, F_a = 0.05) over W = 0.5..1.5, H = 30. With
+    256 AFT samples the sampled Jacobian flips dp/ds three times within 1.2e-4 of the lower
+    fold: four folds before; merged (FOLD_TOL = 1e-3 relative), two, equal to the run on
+    512 samples to 5e-5 (AFT converges at first order at the kink: the 256-sample error).
+    Without a given n_time a dead-zone law gets 16 H samples (512 here)."""
+    from solvers.continuation import Branch, HBProblem, continuation, merge_folds
+    from solvers.hb import HarmonicBasis, solve_hb
+    from solvers.ode.examples import backlash_oscillator
+    assert merge_folds([(1, 0.8), (5, 0.70799), (6, 0.70809), (7, 0.70810)]) == \
+        [(1, 0.8), (6, 0.70809)]
+    assert merge_folds([(1, 0.8), (5, 0.70799), (6, 0.70809)]) == [(1, 0.8)]
+    folds = {}
+    for nt in (256, 512):
+        basis = HarmonicBasis(1, 30, n_time=nt)
+        s0 = solve_hb(backlash_oscillator(0.5), basis)
+        prob = HBProblem(backlash_oscillator, basis)
+        folds[nt] = Branch.from_points(continuation(prob, s0.z, 0.5, 1.5, ds=0.02,
+                                                    ds_max=0.1)).folds
+    assert len(folds[256]) == 2 and len(folds[512]) == 2
+    assert np.abs(np.array(folds[256]) - folds[512]).max() < 5e-5
+    assert solve_hb(backlash_oscillator(0.5), 30).basis.n_time == 512
+    assert solve_hb(backlash_oscillator(0.5), 30, n_time=256).basis.n_time == 256
+    assert HarmonicBasis(1, 30).for_force(None).n_time == 256
+
+
+def test_period_doublings_are_located_like_folds():
+    """Forced damped Mathieu oscillator x'' + 0.02 x' + (1 + 0.4 cos wt) x = 0.1 cos wt, HB
+    continuation over w = 1.6..2.4 (linear, H = 12): the periodic solution loses stability
+    through -1 entering the primary tongue and regains it leaving. Both period doublings are
+    located (Hill's multipliers) and equal the zeros of det(Phi + I) of the monodromy matrix
+    (solvers.floquet, time integration: independent of HB) to 1e-9; the multiplier there is -1
+    to 1e-9."""
+    from scipy.optimize import brentq
+    from solvers.continuation import Branch, HBProblem, continuation, omega_sweep
+    from solvers.floquet import boundary_function, monodromy
+    from solvers.hb import HarmonicBasis, solve_hb
+    tau = 2 * np.pi * np.arange(16) / 16
+
+    def mathieu(w):
+        return PeriodicSystem(np.eye(1), 0.02 * np.eye(1), (1 + 0.4 * np.cos(tau))[:, None, None],
+                              (0.1 * np.cos(tau))[:, None], omega=w)
+    basis = HarmonicBasis(1, 12)
+    s0 = solve_hb(mathieu(1.6), basis, z0=np.zeros(basis.size))
+    prob = HBProblem(omega_sweep(mathieu(1.6)), basis)
+    br = Branch.from_points(continuation(prob, s0.z, 1.6, 2.4, ds=0.02, ds_max=0.05,
+                                         stability=prob.stability))
+    assert [f for _, f in br.flags] == ["period-doubling"] * 2
+
+    def f(w):
+        return boundary_function(monodromy(mathieu(w)), "-1")
+    ws = np.linspace(1.6, 2.4, 41)
+    v = [f(w) for w in ws]
+    ref = [brentq(f, ws[i], ws[i + 1], xtol=1e-13) for i in range(40) if v[i] * v[i + 1] < 0]
+    assert len(ref) == 2 and len(br.period_doublings) == 2
+    for (p, mu), r in zip(br.period_doublings, ref):
+        assert abs(p - r) < 1e-9 and abs(mu + 1) < 1e-9
+
+
+# ----------------------------------------------------------------------------- item 18
+@pytest.mark.parametrize("H", [10, 20, 40])
+def test_hb_past_the_softened_resonance_converges_from_a_lagging_start(H):
+    """backlash_oscillator(0.9, F_a = 0.05): the orbit lags the forcing by ~150 deg (past the
+    resonance the contact loss softens) while the full-contact linear start is in phase: before,
+    no convergence at any H. Now the softer linear starts are tried; the orbit equals the one by
+    shooting (Newton on the period map of the time integration, started from a transient --
+    independent of HB) to 2e-3 of its amplitude at H = 10 and 2e-4 from H = 20 (HB truncation)."""
+    from solvers.hb import HarmonicBasis, solve_hb
+    from solvers.ode.examples import backlash_oscillator
+    sy = backlash_oscillator(0.9, F_a=0.05)
+    hb = solve_hb(sy, HarmonicBasis(1, H))
+    assert hb.residual_norm < 1e-10
+    ref = periodic_orbit(sy, transient_periods=60)
+    x = hb.response(ref.t)[:, 0]
+    err = np.abs(x - ref.x[:, 0]).max() / np.ptp(ref.x[:, 0])
+    assert err < (2e-3 if H == 10 else 2e-4), err
+
+
+def test_hb_failure_says_the_point_may_lie_past_a_fold():
+    from solvers.hb import solve_hb
+    from solvers.ode.examples import backlash_oscillator
+    with pytest.raises(SolverError, match="past a fold.*continuation"):
+        solve_hb(backlash_oscillator(0.9, F_a=0.05), 20, maxiter=1)
