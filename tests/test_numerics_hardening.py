@@ -1,6 +1,9 @@
 """Issue 13, numerics items: free rigid-body motions, start and folds of harmonic balance, period
 doublings, the interpolation of contact-spring samples, flags of unstable periodic solutions."""
 
+import os
+import re
+
 import numpy as np
 import pytest
 
@@ -8,6 +11,8 @@ from solvers.errors import SolverError
 from solvers.hb import solve_ltv
 from solvers.periodic import PeriodicSystem
 from solvers.shooting import periodic_orbit
+
+ROOT_CASES = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "cases")
 
 
 # ----------------------------------------------------------------------------- item 17
@@ -194,3 +199,37 @@ def test_hb_failure_says_the_point_may_lie_past_a_fold():
     from solvers.ode.examples import backlash_oscillator
     with pytest.raises(SolverError, match="past a fold.*continuation"):
         solve_hb(backlash_oscillator(0.9, F_a=0.05), 20, maxiter=1)
+
+
+# ----------------------------------------------------------------- item 9: unheld loads
+def _wheel_support(lateral):
+    import gearsim
+    raw = gearsim.load(os.path.join(ROOT_CASES, "spur_pair_involute.toml")).raw
+    raw["shafts"][1] = {"gears": ["wheel"], "lateral_stiffness": lateral,
+                        "tilt_stiffness": "1e6 N*m/rad", "axial_stiffness": "1e9 N/m"}
+    return gearsim.load(raw).with_damping(0.02)
+
+
+@pytest.mark.parametrize("lateral, needle", [
+    ("0 N/m", "the load acts on a motion that nothing holds (wheel.Ry"),
+    ("1e-3 N/m", "the load acts on a motion that nothing holds (wheel.Ry"),
+    ("1 N/m", "held by next to nothing (wheel.Ry: natural frequency 0.127 Hz")])
+def test_a_load_that_nothing_holds_is_refused_in_every_loaded_analysis(lateral, needle):
+    """Issue 13 item 9: a wheel without lateral bearing stiffness (or with 1e-3 or 1 N/m) under
+    torque used to give a mesh force of 3795 N against a bearing force of 0 N, or a negative
+    static mesh force and a dynamic factor of -8.2, with exit 0. The load on a motion nothing
+    holds is refused by the DTE (shooting and transient), the run-up and the HB sweep, naming
+    the gear and direction; a real bearing (1e8 N/m) still runs."""
+    import gearsim
+    m = _wheel_support(lateral)
+    calls = [lambda: m.dte("3000 rpm", "150 N*m", progress=False),
+             lambda: m.dte("3000 rpm", "150 N*m", method="transient", progress=False),
+             lambda: m.runup("3000 rpm", "3500 rpm", "0.01 s", "150 N*m", progress=False),
+             lambda: m.hb_sweep("3000:4000:2 rpm", harmonics=5, stability="none",
+                                progress=False)]
+    for call in calls:
+        with pytest.raises(gearsim.CaseError, match=re.escape(needle)):
+            call()
+    ok = _wheel_support("1e8 N/m").dte("3000 rpm", "150 N*m", progress=False)
+    s = ok.summary()
+    assert s["mesh1.static_mesh_force_N"] > 0 and s["mesh1.dynamic_factor"] > 1

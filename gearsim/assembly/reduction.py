@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gearsim.case.spec import Case
+from gearsim.assembly.supports import balance_output_torque, check_load_is_held
 from gearsim.errors import CaseError
 from gearsim.elements.mesh.excitation import MeshExcitation
 from gearsim.assembly.periodic import LTV, _averaged_slices, build_periodic_system, train_kinematics
@@ -277,16 +278,16 @@ def gear_system(case_or_model, speed: float | None = None, torque: float | None 
     out_nom = float(F[:, out_dof].mean()) if kin_out != kin_in else None
     out_new = out_nom
     if balance and nr and kin_out != kin_in:
-        for r in range(nr):
-            u = U[:, r]
-            if abs(u[out_dof]) > 1e-6 * np.abs(u).max():
-                F[:, out_dof] -= (F @ u).mean() / u[out_dof]
+        F = balance_output_torque(F, U, out_dof)
         out_new = float(F[:, out_dof].mean())
         full = PeriodicSystem(full.M, full.C, full.K_samples, F, full.omega, springs,
                               dict(full.outputs), full.dof_names)
         full.info = info
     fscale = max(np.abs(F).max(), 1e-300)
     unbalanced = float(np.abs(F @ U).max() / (fscale * max(np.abs(U).max(), 1e-300))) if nr else 0.0
+    if balance:
+        check_load_is_held(full.M, F, U, modes.shapes, modes.omega, full.dof_names,
+                           "the reduced gear system")
     try:
         reduction = reduce(full, modes=modes, max_frequency=max_frequency, check=False)
     except ValueError as exc:

@@ -54,6 +54,7 @@ from gearsim.errors import CaseError
 from solvers.errors import SolverError
 from solvers.nonlinear import DeadZoneSprings
 from solvers.periodic import PeriodicSystem
+from gearsim.assembly.supports import balance_output_torque, check_load_is_held
 from solvers.reduction import RIGID_TOL, MeanModes, check_rigid, mean_modes
 from solvers.reduction import project as _project
 
@@ -320,6 +321,11 @@ def build_speed_model(case, settings: SweepSettings = SweepSettings()) -> SpeedM
         gross = np.abs(system.F_samples) @ np.abs(R)            # sum of |F_i R_i|
         unbalanced = float(np.max(np.divide(work, gross, out=np.zeros_like(work),
                                             where=gross > 0)))
+        kin_in, kin_out = info.get("input_gear"), info.get("output_gear")
+        if kin_out is not None and kin_out != kin_in:
+            Fb = balance_output_torque(system.F_samples, R, int(model.offsets[kin_out]) + 5)
+            check_load_is_held(system.M, Fb, R, modes.shapes, modes.omega, system.dof_names,
+                               "the speed sweep's model")
     Phi = modes.shapes[:, :m]
     reduced = project(system, Phi)
     w_n = modes.omega[:m]
