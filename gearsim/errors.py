@@ -23,3 +23,8 @@ class CaseError(ValueError):
             msg = head + f"{len(self.problems)} problems:\n" + "\n".join(
                 "  " + p for p in self.problems)
         super().__init__(msg)
+
+
+class OutputError(CaseError, OSError):
+    """A result, checkpoint or figure file cannot be written (no permission, no space, file-size
+    limit ...): one line naming the file and the reason; nothing half-written is left."""

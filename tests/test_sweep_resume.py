@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from gearsim.jobs import Axis, Grid, PartStore, PointRecord, parts_folder, run_sweep
+from gearsim import safe_write
 from gearsim.jobs import store as store_module
 
 TESTS = os.path.dirname(os.path.abspath(__file__))
@@ -155,7 +156,7 @@ def test_interrupted_write_leaves_no_part(tmp_path, monkeypatch):
 
     def boom(fd):
         raise OSError("disk gone")
-    monkeypatch.setattr(store_module, "_fsync", boom)
+    monkeypatch.setattr(safe_write, "_fsync", boom)
     with pytest.raises(OSError):
         st.write(PointRecord(5, "ok", {"w": np.zeros(3)}), "H")
     monkeypatch.undo()

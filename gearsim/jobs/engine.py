@@ -37,6 +37,8 @@ from gearsim.jobs.grid import as_space, space_from_dict
 from gearsim.jobs.progress import progress_bar
 from gearsim.jobs.point import function_identity, short_hash
 from gearsim.jobs.store import PartStore, PointRecord
+from gearsim.results.io import save_result
+from gearsim.safe_write import check_writable, write_failure
 
 FORMAT = "gearsim-sweep-1"
 
@@ -183,15 +185,21 @@ def run_sweep(func, space, out: str, *, executor="serial", workers: int | None =
     store = PartStore(parts_folder(out))
     if resume and overwrite:
         raise CaseError("resume=True and overwrite=True exclude each other: pick one")
-    if overwrite:
-        _remove_previous(out, store)
-
-    records, finished = _previous(out, store, definition, space, resume, retry_failed)
-    if finished is not None:
-        return SweepRun(finished, out, [], n)
-    os.makedirs(store.folder, exist_ok=True)
-    lock = _lock(store)
+    check_writable(out)
+    lock = None
+    if overwrite:  # under the lock: a sweep still running at out is never wiped
+        lock = _lock(store)
+        try:
+            _remove_previous(out, store)
+        except BaseException:
+            lock.close()
+            raise
     try:
+        records, finished = _previous(out, store, definition, space, resume, retry_failed)
+        if finished is not None:
+            return SweepRun(finished, out, [], n)
+        if lock is None:
+            lock = _lock(store)
         store.create(definition)
         for rec in records.values():  # a consolidated result re-opened to retry its failures
             if rec.status == "ok":
@@ -214,7 +222,6 @@ def run_sweep(func, space, out: str, *, executor="serial", workers: int | None =
         ds = build_dataset(records, space, dims, coords, _netcdf_attrs(attrs_all),
                            _declared(func, "var_attrs"))
         ds.attrs["n_failed"] = int((ds["status"].values != "ok").sum())
-        from gearsim.results.io import save_result
         save_result(ds, out)
     finally:
         if lock is not None:
@@ -311,14 +318,13 @@ def _lock(store: PartStore):
     except BlockingIOError:
         raise CaseError(f"{store.folder} is in use by another running sweep; wait for it or "
                         f"stop it first") from None
+    except OSError as exc:
+        raise CaseError(write_failure(store.folder, exc)) from None
 
 
 def _remove_previous(out: str, store: PartStore) -> None:
-    if store.exists():
-        if store.read_definition() is None and store.stored_indices():
-            raise CaseError(f"overwrite=True: {store.folder} does not look like a gearsim sweep "
-                            f"checkpoint (no sweep.json); remove it yourself")
-        shutil.rmtree(store.folder)
+    """overwrite=True: empty the checkpoint (its lock held) and remove the result."""
+    store.clear()
     if os.path.exists(out):
         os.remove(out)
 

@@ -6,11 +6,14 @@ finish (in any order), where ``items`` is a list of ``(index, point)`` and ``out
 points run (threadpoolctl), so every executor gives the same numbers bit for bit.
 
 * :class:`SerialExecutor` — one point after another, here.
-* :class:`LocalExecutor` — a :class:`concurrent.futures.ProcessPoolExecutor` (``forkserver``
-  context on Linux, ``spawn`` elsewhere), default one worker per core. A worker that dies (a
-  crash in compiled code, the OOM killer) breaks the pool: it is restarted and the points that
-  were running are rerun one at a time, so the one that kills its worker is recorded as failed
-  and the others are computed.
+* :class:`LocalExecutor` — a :class:`concurrent.futures.ProcessPoolExecutor` (``spawn``
+  context: the workers are children of this process), default one worker per core. A worker
+  that dies (a crash in compiled code, the OOM killer) breaks the pool: it is restarted and the
+  points that were running are rerun one at a time, so the one that kills its worker is recorded
+  as failed and the others are computed. Workers die with their parent, even when it is killed
+  with SIGKILL (:func:`die_with_parent`: ``PR_SET_PDEATHSIG`` on Linux, and a watchdog thread
+  everywhere); the multiprocessing resource tracker then exits as its pipe closes, so nothing
+  is left running.
 * :class:`DaskExecutor` — a ``dask.distributed`` client: ``scheduler="tcp://host:8786"`` for a
   running cluster (its workers need gearsim installed), or a :class:`distributed.LocalCluster`
   started here.
@@ -46,8 +49,40 @@ def limit_blas_here():
     return _WORKER_LIMITS
 
 
-def _init_local_worker():
+def die_with_parent(parent_pid: int, poll_s: float = 0.25) -> None:
+    """Make this (worker) process end when its parent ``parent_pid`` ends, however it ends.
+
+    On Linux the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``); a
+    daemon thread checks ``os.getppid()`` every ``poll_s`` seconds besides (other POSIX
+    systems, and a parent that died before the ``prctl`` call) and exits the process at once
+    when the parent is gone.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):  # pragma: no cover - no libc prctl
+            pass
+    if os.getppid() != parent_pid:  # the parent died before the prctl call
+        os._exit(1)
+
+    def watch():
+        """Exit the process once the parent is gone (it is re-parented)."""
+        import time
+        while True:
+            time.sleep(poll_s)
+            if os.getppid() != parent_pid:
+                os._exit(1)
+
+    import threading
+    threading.Thread(target=watch, name="gearsim-parent-watchdog", daemon=True).start()
+
+
+def _init_local_worker(parent_pid: int | None = None):
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is handled by the parent
+    if parent_pid is not None:
+        die_with_parent(parent_pid)
     limit_blas_here()
 
 
@@ -77,8 +112,9 @@ class LocalExecutor:
     workers : int, optional
         Number of processes (default: the cores this process may use).
     context : str, optional
-        ``"forkserver"`` (default on Linux) or ``"spawn"``; ``fork`` is not offered (unsafe
-        with threads and BLAS).
+        ``"spawn"`` (default) or ``"forkserver"``; ``fork`` is not offered (unsafe with
+        threads and BLAS). With ``forkserver`` the workers are children of the fork server,
+        which outlives a parent killed by SIGKILL: only ``spawn`` cleans up fully.
     """
     name = "local"
 
@@ -87,15 +123,16 @@ class LocalExecutor:
         if self.workers < 1:
             raise ValueError(f"workers = {workers} must be at least 1")
         if context is None:
-            context = "forkserver" if sys.platform.startswith("linux") else "spawn"
+            context = "spawn"
         if context not in ("forkserver", "spawn"):
             raise ValueError(f"context = {context} must be forkserver or spawn")
         self.context = multiprocessing.get_context(context)
         self._pool = None
 
     def _new_pool(self):
+        parent = os.getpid() if self.context.get_start_method() == "spawn" else None
         self._pool = ProcessPoolExecutor(self.workers, mp_context=self.context,
-                                         initializer=_init_local_worker)
+                                         initializer=_init_local_worker, initargs=(parent,))
         return self._pool
 
     def _kill_pool(self):

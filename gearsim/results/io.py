@@ -3,8 +3,12 @@
 A sweep result is an :class:`xarray.Dataset` (see :mod:`gearsim.jobs.dataset`) whose attributes
 hold the case TOML text (``case_toml``), its SHA-256 (``case_hash``), the gearsim version, the
 sweep definition (``sweep_definition``, JSON) and the sweep's own dimensions (``sweep_dims``,
-JSON). Files are written with h5netcdf to a temporary name, fsync-ed and moved into place, so a
-crash never leaves a half-written result under its name. netCDF has no complex type: a complex
+JSON). Files are encoded with h5netcdf in memory, the free space and the file-size limit are
+checked, and the bytes are written to a temporary name, fsync-ed and moved into place, so a crash
+never leaves a half-written result under its name, and a write that fails (no permission, disk
+full, file-size limit) raises one :class:`~gearsim.errors.OutputError` line naming the file and
+the reason, with the temporary file removed. :func:`check_writable` checks an output location
+before a long job starts. netCDF has no complex type: a complex
 output ``x`` is stored as ``x.real`` and ``x.imag`` and joined again on reading. A result saved by
 :meth:`gearsim.results.base.Result.save` carries a ``gearsim_result`` attribute instead of (or
 besides) ``sweep_dims``.
@@ -21,14 +25,23 @@ import os
 import numpy as np
 
 from gearsim.errors import CaseError
+from gearsim.safe_write import write_file_bytes
 
 ENGINE = "h5netcdf"
 _PART_ATTR = "gearsim_complex_part"
 
 
 def save_result(ds, path: str) -> str:
-    """Write ``ds`` to ``path`` atomically (netCDF4/HDF5 through h5netcdf); returns the path."""
-    from gearsim.jobs.store import _fsync, _fsync_dir
+    """Write ``ds`` to ``path`` atomically (netCDF4/HDF5 through h5netcdf); returns the path.
+
+    The file is encoded in memory first (so that HDF5 never writes to a file that fails), then
+    written by :func:`write_file_bytes`.
+
+    Raises
+    ------
+    OutputError
+        When the file cannot be written (naming it and the reason); nothing is left behind.
+    """
     out = ds.copy()
     for name in list(out.data_vars):
         da = out[name]
@@ -36,24 +49,8 @@ def save_result(ds, path: str) -> str:
             out = out.drop_vars(name)
             for part, values in (("real", da.real), ("imag", da.imag)):
                 out[f"{name}.{part}"] = values.assign_attrs({**da.attrs, _PART_ATTR: part})
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    tmp = os.path.join(folder, f".{os.path.basename(path)}.{os.getpid()}.tmp")
-    try:
-        out.to_netcdf(tmp, engine=ENGINE)
-        fd = os.open(tmp, os.O_RDONLY)
-        try:
-            _fsync(fd)
-        finally:
-            os.close(fd)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-    _fsync_dir(folder)
-    return path
+    data = bytes(out.to_netcdf(engine=ENGINE))
+    return write_file_bytes(path, data)
 
 
 def load_result(path: str):
