@@ -132,7 +132,8 @@ def run_point_sweep(point, axis_name: str, values, unit: str, model, *, out=None
     grid = Grid((Axis(axis_name, tuple(float(v) for v in values), unit),))
     attrs = {"case_name": model.case.name, "gearsim_result": result_class.kind}
     kw = dict(executor=executor, workers=workers, scheduler=scheduler, resume=resume,
-              overwrite=overwrite, case_text=model.text, desc=desc, attrs=attrs,
+              overwrite=overwrite, case_text=model.text,
+              case_files=model.case.referenced_file_hashes(), desc=desc, attrs=attrs,
               progress=progress)
     if out is None:
         with tempfile.TemporaryDirectory(prefix="gearsim-") as tmp:

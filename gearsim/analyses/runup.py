@@ -41,12 +41,13 @@ from gearsim.analyses.dte import (NO_DAMPING, RPM, DTEFailed, _backend_options,
                                   check_model_options, integration_failure)
 from gearsim.assembly.reduction import GearSystem, gear_system, has_damping
 from gearsim.case.units import as_si
-from gearsim.errors import CaseError
-from gearsim.jobs.engine import definition_hash, parts_folder
+from gearsim.errors import CaseError, OutputError
+from gearsim.jobs.engine import changed_files, definition_hash, file_digests, parts_folder
 from gearsim.jobs.point import short_hash
 from gearsim.jobs.progress import progress_bar
 from gearsim.jobs.store import PartStore, PointRecord
 from gearsim.results.base import Result, new_axes
+from gearsim.safe_write import check_writable, write_failure
 
 #: Format of the run-up checkpoint definition (``sweep.json`` of the parts folder).
 FORMAT = "gearsim-runup-1"
@@ -296,24 +297,32 @@ class RunupResult(Result):
 
 
 # ----------------------------------------------------------------------------- checkpoint
-def _definition(case_text: str, settings: dict) -> dict:
-    """What a stored run-up is (checked on resume): the case text's hash and every setting."""
-    d = {"format": FORMAT, "case_hash": short_hash(case_text), "settings": settings}
+def _definition(case_text: str, settings: dict, case_files: dict | None = None) -> dict:
+    """What a stored run-up is (checked on resume): the case text's hash, the SHA-256 of every
+    file the case reads (:meth:`~gearsim.case.spec.Case.referenced_file_hashes`) and every
+    setting."""
+    d = {"format": FORMAT, "case_hash": short_hash(case_text),
+         "files": file_digests(case_files), "settings": settings}
     return json.loads(json.dumps(d, sort_keys=True))
 
 
-def _differs(stored: dict, current: dict) -> list:
+def _differs(stored: dict, current: dict, case_files: dict | None = None) -> list:
     a = {**stored.get("settings", {}), "case": stored.get("case_hash"),
          "format": stored.get("format")}
     b = {**current["settings"], "case": current["case_hash"], "format": current["format"]}
-    return sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+    out = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+    if stored.get("files", {}) != current.get("files", {}):
+        out.append(changed_files(stored.get("files"), case_files or {
+            k: {"sha256": v} for k, v in current.get("files", {}).items()}))
+    return out
 
 
 class _Checkpoint:
     """The run-up's chunks in the sweep engine's part store ``out + ".parts"`` (one part per
     chunk, index = chunk number), and the finished result at ``out``."""
 
-    def __init__(self, out: str, definition: dict, resume: bool, overwrite: bool):
+    def __init__(self, out: str, definition: dict, resume: bool, overwrite: bool,
+                 case_files: dict | None = None):
         self.out = os.fspath(out)
         self.definition = definition
         self.hash = definition_hash(definition)
@@ -322,21 +331,24 @@ class _Checkpoint:
         self._lock = None
         if resume and overwrite:
             raise CaseError("resume and overwrite exclude each other: pick one")
+        check_writable(self.out)
         store = self.store
-        if overwrite:
-            if store.exists():
-                if store.read_definition() is None and store.stored_indices():
-                    raise CaseError(f"overwrite: {store.folder} does not look like a gearsim "
-                                    "checkpoint (no sweep.json); remove it yourself")
-                shutil.rmtree(store.folder)
-            if os.path.exists(self.out):
-                os.remove(self.out)
+        if overwrite:  # under the lock: a run-up still running at out is never wiped
+            self._take_lock()
+            try:
+                store.clear()
+                if os.path.exists(self.out):
+                    os.remove(self.out)
+            except BaseException:
+                self.close()
+                raise
+            return
         if store.exists() and store.stored_indices():
             if not resume:
                 raise CaseError(f"{store.folder} holds an unfinished run-up: resume=True "
                                 "continues it, overwrite=True starts again")
             stored = store.read_definition() or {}
-            diff = _differs(stored, definition)
+            diff = _differs(stored, definition, case_files)
             if diff:
                 raise CaseError(f"resume: the checkpoint {store.folder} is from another run-up "
                                 f"(differs in {', '.join(diff)}); overwrite=True starts again")
@@ -352,17 +364,24 @@ class _Checkpoint:
                                 "and no checkpoint is left; overwrite=True starts again")
             self.finished = RunupResult.from_dataset(old)
 
+    def _take_lock(self) -> None:
+        try:
+            self._lock = self.store.lock()
+        except BlockingIOError:
+            raise CaseError(f"{self.store.folder} is in use by another running run-up; wait "
+                            f"for it or stop it first") from None
+        except OSError as exc:
+            raise OutputError(write_failure(self.store.folder, exc)) from None
+
     def open(self) -> list:
         """Lock the store and return the valid chunks ``0..k-1`` stored (their outputs)."""
         store = self.store
-        os.makedirs(store.folder, exist_ok=True)
-        try:
-            self._lock = store.lock()
-        except BlockingIOError:
-            raise CaseError(f"{store.folder} is in use by another running run-up") from None
+        if self._lock is None:
+            self._take_lock()
         store.create(self.definition)
         store.remove_temporary()
-        good, _ = store.scan(self.hash, 1 << 40)
+        good, _ = store.scan(self.hash, 1 << 40, then="the run-up continues from the chunk "
+                                                       "before it")
         chunks = []
         while len(chunks) in good and good[len(chunks)].status == "ok":
             chunks.append(good[len(chunks)].outputs)
@@ -457,8 +476,9 @@ def runup_system(gs: GearSystem, speed_from: float, speed_to: float, duration: f
                 "samples": gs.info["samples"], "damping": gs.model.case.modal_damping_ratio,
                 "max_frequency": gs.info["max_frequency"], "max_order": max_order,
                 "chunks": int(chunks), "n_modes": gs.info["n_modes"]}
-    definition = _definition(case_text, settings)
-    ck = _Checkpoint(out, definition, resume, overwrite) if out is not None else None
+    case_files = gs.model.case.referenced_file_hashes()
+    definition = _definition(case_text, settings, case_files)
+    ck = _Checkpoint(out, definition, resume, overwrite, case_files) if out is not None else None
     if ck is not None and ck.finished is not None:
         return ck.finished
     case = gs.model.case
@@ -664,6 +684,8 @@ def runup(model, speed_from, speed_to, duration, torque=None, *, damping=None,
     check_model_options(samples, rtol)
     max_frequency = as_si(max_frequency, "frequency", "max_frequency", positive=True)
     _check_ramp(speed_from, speed_to, duration)
+    if out is not None:
+        check_writable(out)
     gs = gear_system(model.lti, speed_from, torque, nonlinear=nonlinear,
                      rotation_terms=rotation_terms, samples=samples, max_frequency=max_frequency)
     return runup_system(gs, speed_from, speed_to, duration, backend=backend, orders=orders,

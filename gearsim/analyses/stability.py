@@ -58,6 +58,7 @@ from gearsim.case.units import KINDS, as_si_range, parse_quantity, ureg
 from gearsim.errors import CaseError
 from gearsim.jobs.grid import Axis, Grid
 from gearsim.results.base import Result, new_axes
+from gearsim.safe_write import check_writable
 
 VARIATION = "mesh.stiffness_variation"
 SPEED = "speed"
@@ -730,6 +731,8 @@ def stability(model, speed, vary=None, *, damping=None, modes: int | None = None
     from gearsim.analyses.modal import run_modal
     from gearsim.jobs import run_sweep
     orders = _check_settings(modes, samples, tol, orders, resume, retry_failed, out)
+    if out is not None:
+        check_writable(out)
     model = model.with_damping(damping)
     speeds = speed_values(speed)
     raw = model.raw
@@ -755,7 +758,8 @@ def stability(model, speed, vary=None, *, damping=None, modes: int | None = None
              "study": "parametric stability chart", "tol": float(tol), "n_modes": n_modes}
     kw = dict(executor=executor, workers=workers, scheduler=scheduler, resume=resume,
               overwrite=overwrite, retry_failed=retry_failed, case_text=model.text,
-              progress=progress, desc="stability", attrs=attrs)
+              case_files=model.case.referenced_file_hashes(), progress=progress,
+              desc="stability", attrs=attrs)
     if out is None:
         with tempfile.TemporaryDirectory(prefix="gearsim-stability-") as tmp:
             run = run_sweep(point, grid, os.path.join(tmp, "stability.nc"), **kw)

@@ -26,6 +26,7 @@ from gearsim.case.units import KINDS, parse_quantity, ureg
 from gearsim.errors import CaseError
 from gearsim.jobs.grid import Axis, Grid, parse_axis
 from gearsim.results.base import Result, new_axes
+from gearsim.safe_write import check_writable
 
 _QUANTITY = re.compile(r"^\s*[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\s*(.*?)\s*$")
 #: Frequencies kept per point by default.
@@ -406,6 +407,8 @@ def study(model, vary: dict, *, n_modes: int | None = None, rigid: bool = False,
         raise CaseError("retry_failed applies with resume = True only")
     if (resume or overwrite or keep_parts) and out is None:
         raise CaseError("resume, overwrite and keep_parts need out = a result file")
+    if out is not None:
+        check_writable(out)
     text = model.text
     source = os.path.abspath(model.path) if model.path else None
     grid, fields = study_grid(tomllib.loads(text), vary)
@@ -422,7 +425,8 @@ def study(model, vary: dict, *, n_modes: int | None = None, rigid: bool = False,
     try:
         run = run_sweep(point_fn, grid, target, executor=executor, workers=workers,
                         scheduler=scheduler, resume=resume, overwrite=overwrite,
-                        retry_failed=retry_failed, case_text=text, keep_parts=keep_parts,
+                        retry_failed=retry_failed, case_text=text,
+                        case_files=model.case.referenced_file_hashes(), keep_parts=keep_parts,
                         desc="study", attrs=attrs, progress=progress)
         ds = run.dataset.load()
     finally:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from typing import Optional
 
@@ -195,6 +196,53 @@ class Case:
 
     def gear_index(self, name: str) -> int:
         return [g.name for g in self.gears].index(name)
+
+    def referenced_files(self) -> list[tuple[str, str]]:
+        """Every file the case reads besides its own text, as ``(field path, absolute path)``:
+        FE mode files (``gears[NAME].body.fe_file``, body model ``fe``), mesh stiffness tables
+        and unloaded-STE tables (``meshes[NAME].stiffness_table``, ``.unloaded_ste``) and the
+        reference table (``reference.table``). A resumed job checks their contents
+        (:meth:`referenced_file_hashes`)."""
+        base = os.path.dirname(os.path.abspath(self.source)) if self.source else None
+        out = []
+        for g in self.gears:
+            if g.body.model == "fe" and g.body.fe_file:
+                path = g.body.fe_file
+                if base and not os.path.isabs(path):
+                    path = os.path.join(base, path)
+                out.append((f"gears[{g.name}].body.fe_file", os.path.abspath(path)))
+        for m in self.meshes:
+            for key in ("stiffness_table", "unloaded_ste"):
+                path = getattr(m, key, None)
+                if path:
+                    out.append((f"meshes[{m.name}].{key}", os.path.abspath(path)))
+        if self.reference is not None:
+            out.append(("reference.table", os.path.abspath(self.reference.path)))
+        return out
+
+    def referenced_file_hashes(self) -> dict:
+        """``{field path: {"path": absolute path, "sha256": hex digest}}`` of
+        :meth:`referenced_files` (the digest of each file's bytes, read now).
+
+        Raises
+        ------
+        CaseError
+            If a referenced file cannot be read (naming the field and the file).
+        """
+        import hashlib
+        from gearsim.errors import CaseError
+        out = {}
+        for key, path in self.referenced_files():
+            h = hashlib.sha256()
+            try:
+                with open(path, "rb") as fh:
+                    for block in iter(lambda: fh.read(1 << 20), b""):
+                        h.update(block)
+            except OSError as exc:
+                raise CaseError(f"{key} = {path} cannot be read "
+                                f"({exc.strerror or type(exc).__name__})") from None
+            out[key] = {"path": path, "sha256": h.hexdigest()}
+        return out
 
 
 def with_rigid_bodies(case: Case) -> Case:

@@ -30,7 +30,7 @@ import os
 import shutil
 from dataclasses import dataclass, field
 
-from gearsim.errors import CaseError
+from gearsim.errors import CaseError, OutputError
 from gearsim.jobs.dataset import build_dataset, records_from_dataset, sweep_dims
 from gearsim.jobs.executors import make_executor
 from gearsim.jobs.grid import as_space, space_from_dict
@@ -77,10 +77,41 @@ def parts_folder(out: str) -> str:
     return os.fspath(out) + ".parts"
 
 
-def sweep_definition(func, space, case_text: str | None, dims: dict | None) -> dict:
-    """The JSON-able definition checked on resume (its hash names the sweep)."""
+def file_digests(case_files: dict | None) -> dict:
+    """``{field: sha256}`` of :meth:`gearsim.case.spec.Case.referenced_file_hashes` (what a job
+    definition holds: the contents, not where the files lie)."""
+    return {k: v["sha256"] for k, v in sorted((case_files or {}).items())}
+
+
+def changed_files(stored: dict | None, case_files: dict | None) -> str:
+    """'' if the referenced files are those of ``stored`` (``{field: sha256}``), else one
+    phrase naming each file that changed, appeared or is gone."""
+    stored = stored or {}
+    now = file_digests(case_files)
+    parts = []
+    for key in sorted(set(stored) | set(now)):
+        if stored.get(key) == now.get(key):
+            continue
+        path = (case_files or {}).get(key, {}).get("path", "")
+        where = f"{key} ({path})" if path else key
+        if key not in stored:
+            parts.append(f"{where} was not referenced when it was stored")
+        elif key not in now:
+            parts.append(f"{key} is no longer referenced")
+        else:
+            parts.append(f"the file {where} changed since it was stored")
+    return "; ".join(parts)
+
+
+def sweep_definition(func, space, case_text: str | None, dims: dict | None,
+                     case_files: dict | None = None) -> dict:
+    """The JSON-able definition checked on resume (its hash names the sweep): the case text's
+    hash, the SHA-256 of every file the case references (``case_files``,
+    :meth:`~gearsim.case.spec.Case.referenced_file_hashes`), the space, the point function and
+    the output dimensions."""
     d = {"format": FORMAT,
          "case_hash": short_hash(case_text) if case_text is not None else "",
+         "files": file_digests(case_files),
          "space": space.to_dict(),
          "function": function_identity(func),
          "dims": {k: list(v) for k, v in sorted((dims or {}).items())}}
@@ -92,13 +123,16 @@ def definition_hash(definition: dict) -> str:
     return short_hash(json.dumps(definition, sort_keys=True))
 
 
-def _difference(stored: dict, current: dict) -> str:
+def _difference(stored: dict, current: dict, case_files: dict | None = None) -> str:
     """'' if the definitions agree, else what differs (one line)."""
     if stored.get("format") != current["format"]:
         return f"it was written in format {stored.get('format')!r}, not {current['format']!r}"
     if stored.get("case_hash") != current["case_hash"]:
         return (f"it was made from a different case (case hash "
                 f"{str(stored.get('case_hash'))[:12]}..., this case {current['case_hash'][:12]}...)")
+    if stored.get("files", {}) != current["files"]:
+        return changed_files(stored.get("files"), case_files or {
+            k: {"sha256": v} for k, v in current["files"].items()})
     if stored.get("space") != current["space"]:
         try:
             was = space_from_dict(stored["space"]).describe()
@@ -126,7 +160,8 @@ def _netcdf_attrs(attrs: dict) -> dict:
 def run_sweep(func, space, out: str, *, executor="serial", workers: int | None = None,
               scheduler: str | None = None, resume: bool = False, overwrite: bool = False,
               retry_failed: bool = False, dims: dict | None = None, coords: dict | None = None,
-              case_text: str | None = None, attrs: dict | None = None, progress=None,
+              case_text: str | None = None, case_files: dict | None = None,
+              attrs: dict | None = None, progress=None,
               keep_parts: bool = False, desc: str = "sweep") -> SweepRun:
     """Run ``func`` over every point of ``space`` and save the labelled result to ``out``.
 
@@ -156,6 +191,10 @@ def run_sweep(func, space, out: str, *, executor="serial", workers: int | None =
         Output dimensions and their coordinates (default: ``func.dims``, ``func.coords``).
     case_text : str, optional
         The case TOML; stored in the result with its hash, and checked on resume.
+    case_files : dict, optional
+        The files the case reads (:meth:`gearsim.case.spec.Case.referenced_file_hashes`):
+        their SHA-256 is part of the definition, so that resume refuses (naming the file) once
+        one has changed.
     attrs : dict, optional
         Extra dataset attributes.
     progress : bool, optional
@@ -179,7 +218,7 @@ def run_sweep(func, space, out: str, *, executor="serial", workers: int | None =
     n = len(space)
     dims = dict(dims if dims is not None else (_declared(func, "dims") or {}))
     coords = coords if coords is not None else _declared(func, "coords")
-    definition = sweep_definition(func, space, case_text, dims)
+    definition = sweep_definition(func, space, case_text, dims, case_files)
     dhash = definition_hash(definition)
     out = os.fspath(out)
     store = PartStore(parts_folder(out))
@@ -195,7 +234,8 @@ def run_sweep(func, space, out: str, *, executor="serial", workers: int | None =
             lock.close()
             raise
     try:
-        records, finished = _previous(out, store, definition, space, resume, retry_failed)
+        records, finished = _previous(out, store, definition, space, resume, retry_failed,
+                                      case_files)
         if finished is not None:
             return SweepRun(finished, out, [], n)
         if lock is None:
@@ -232,7 +272,7 @@ def run_sweep(func, space, out: str, *, executor="serial", workers: int | None =
 
 
 def _previous(out: str, store: PartStore, definition: dict, space, resume: bool,
-              retry_failed: bool) -> tuple:
+              retry_failed: bool, case_files: dict | None = None) -> tuple:
     """What an earlier run left at ``out``: ``(records to re-store, finished dataset)``.
 
     A checkpoint folder is continued (its parts are read later); a consolidated result is
@@ -244,7 +284,7 @@ def _previous(out: str, store: PartStore, definition: dict, space, resume: bool,
         if not resume:
             raise CaseError(f"{store.folder} holds an unfinished sweep: add resume=True to "
                             f"continue it, or overwrite=True to start again")
-        why = _difference(stored, definition) if stored is not None else ""
+        why = _difference(stored, definition, case_files) if stored is not None else ""
         if why:
             raise CaseError(f"resume=True for {out}: {why}; use overwrite=True to start "
                             f"again, or another out path")
@@ -257,7 +297,8 @@ def _previous(out: str, store: PartStore, definition: dict, space, resume: bool,
     from gearsim.results.io import load_result
     old = load_result(out)
     try:
-        why = _difference(json.loads(old.attrs.get("sweep_definition", "{}")), definition)
+        why = _difference(json.loads(old.attrs.get("sweep_definition", "{}")), definition,
+                          case_files)
     except ValueError:
         why = "its sweep definition cannot be read"
     if why:
@@ -319,7 +360,7 @@ def _lock(store: PartStore):
         raise CaseError(f"{store.folder} is in use by another running sweep; wait for it or "
                         f"stop it first") from None
     except OSError as exc:
-        raise CaseError(write_failure(store.folder, exc)) from None
+        raise OutputError(write_failure(store.folder, exc)) from None
 
 
 def _remove_previous(out: str, store: PartStore) -> None:

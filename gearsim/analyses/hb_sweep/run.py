@@ -29,12 +29,14 @@ from gearsim.analyses.hb_sweep.output import HBSweepResult, build_dataset
 from gearsim.analyses.hb_sweep.solve import bifurcation_flags, ltv_sweep, nltv_branch
 from gearsim.analyses.hb_sweep.store import point_record, stored_points
 from gearsim.case.units import as_si, as_si_range
-from gearsim.errors import CaseError
-from gearsim.jobs.engine import SweepInterrupted, definition_hash, parts_folder
+from gearsim.errors import CaseError, OutputError
+from gearsim.jobs.engine import (SweepInterrupted, changed_files, definition_hash, file_digests,
+                                 parts_folder)
 from gearsim.jobs.point import short_hash
 from gearsim.jobs.progress import progress_bar
 from gearsim.jobs.store import PartStore
 from gearsim.results.io import load_result
+from gearsim.safe_write import check_writable, write_failure
 from solvers.hb.threads import single_blas_thread
 
 FORMAT = "gearsim-hb-sweep-2"
@@ -129,23 +131,41 @@ def hb_sweep(model, speed, *, torque=None, harmonics=20, damping=None, nonlinear
     if resume and overwrite:
         raise CaseError("resume and overwrite exclude each other: pick one")
     case_text = model.text
-    definition = sweep_definition(case_text, settings, speeds)
+    case_files = model.case.referenced_file_hashes()
+    definition = sweep_definition(case_text, settings, speeds, case_files)
     dhash = definition_hash(definition)
 
-    store, stored = None, []
+    store, stored, lock = None, [], None
     if out is not None:
         out = os.fspath(out)
+        check_writable(out)
         store = PartStore(parts_folder(out))
-        finished = _previous(out, store, definition, dhash, resume, overwrite)
-        if finished is not None:
-            return finished
+        if overwrite:  # under the lock: a sweep still running at out is never wiped
+            lock = _lock(store)
+        try:
+            finished = _previous(out, store, definition, dhash, resume, overwrite, case_files)
+            if finished is not None:
+                if lock is not None:
+                    lock.close()
+                return finished
+            if lock is None:
+                lock = _lock(store)
+        except BaseException:
+            if lock is not None:
+                lock.close()
+            raise
         n_max = _max_branch_points(len(speeds)) if nonlinear else len(speeds)
         stored = stored_points(store, dhash, n_max, branch=nonlinear) if resume else []
     elif resume:
         raise CaseError("resume: give out, the result file the sweep was stored under")
 
-    with single_blas_thread():      # the modes do not depend on earlier BLAS thread settings
-        sm = build_speed_model(model.case, settings)
+    try:
+        with single_blas_thread():  # the modes do not depend on earlier BLAS thread settings
+            sm = build_speed_model(model.case, settings)
+    except BaseException:
+        if lock is not None:
+            lock.close()
+        raise
     points = list(stored)
     if nonlinear:
         gen = nltv_branch(sm, speeds[0], speeds[-1], len(speeds),
@@ -162,14 +182,11 @@ def hb_sweep(model, speed, *, torque=None, harmonics=20, damping=None, nonlinear
         ds = build_dataset(sm, pts, definition, dhash, complete, case_text)
         return HBSweepResult(ds, pts, sm, len(stored), out)
 
-    lock = None
-    if store is not None:
-        os.makedirs(store.folder, exist_ok=True)
-        lock = _lock(store)
-        store.create(definition)
-        store.remove_temporary()
     bar = progress_bar(total, "hb sweep", "point", enabled=progress, initial=len(stored))
     try:
+        if store is not None:
+            store.create(definition)
+            store.remove_temporary()
         for pt in gen:
             points.append(pt)
             if store is not None:
@@ -227,13 +244,16 @@ def _max_branch_points(n: int) -> int:
     return max(1000, 20 * n)
 
 
-def sweep_definition(case_text: str, settings: SweepSettings, speeds) -> dict:
-    """What names a sweep (checked on resume; JSON-able): the case hash, the settings and the
-    speeds [rad/s] (NLTV: the ends and the number of values)."""
+def sweep_definition(case_text: str, settings: SweepSettings, speeds,
+                     case_files: dict | None = None) -> dict:
+    """What names a sweep (checked on resume; JSON-able): the case hash, the SHA-256 of every
+    file the case reads (``case_files``: :meth:`~gearsim.case.spec.Case.referenced_file_hashes`),
+    the settings and the speeds [rad/s] (NLTV: the ends and the number of values)."""
     speeds = [float(s) for s in speeds]
     nltv = settings.nonlinear
     d = {"format": FORMAT, "method": "nltv" if nltv else "ltv",
-         "case_hash": short_hash(case_text), "settings": json.loads(settings.to_json()),
+         "case_hash": short_hash(case_text), "files": file_digests(case_files),
+         "settings": json.loads(settings.to_json()),
          "speed_rad_s": [speeds[0], speeds[-1]] if nltv else speeds, "points": len(speeds)}
     return json.loads(json.dumps(d, sort_keys=True))
 
@@ -249,15 +269,12 @@ def _with_ltv_flags(points) -> list:
     return pts
 
 
-def _previous(out, store, definition, dhash, resume, overwrite):
+def _previous(out, store, definition, dhash, resume, overwrite, case_files=None):
     """Check what is stored at ``out``: a finished result to return on ``resume``, None to go
-    on (the parts folder is then this sweep's or absent)."""
+    on (the parts folder is then this sweep's or absent). With ``overwrite`` (the store's lock
+    held) the parts and the result are removed."""
     if overwrite:
-        if store.exists():
-            if store.read_definition() is None and store.stored_indices():
-                raise CaseError(f"overwrite: {store.folder} does not look like a gearsim sweep "
-                                f"checkpoint (no sweep.json); remove it yourself")
-            shutil.rmtree(store.folder)
+        store.clear()
         if os.path.exists(out):
             os.remove(out)
         return None
@@ -268,7 +285,7 @@ def _previous(out, store, definition, dhash, resume, overwrite):
         old = store.read_definition()
         if old is None or definition_hash(old) != dhash:
             raise CaseError(f"resume: {store.folder} holds another sweep "
-                            f"({_differs(old or {}, definition)}); start again with "
+                            f"({_differs(old or {}, definition, case_files)}); start again with "
                             f"overwrite=True, or give another out")
         return None
     if os.path.exists(out):
@@ -281,7 +298,8 @@ def _previous(out, store, definition, dhash, resume, overwrite):
                 old = json.loads(ds.attrs.get("sweep_definition", "{}"))
             except ValueError:
                 old = {}
-            raise CaseError(f"resume: {out} holds another sweep ({_differs(old, definition)})")
+            raise CaseError(f"resume: {out} holds another sweep "
+                            f"({_differs(old, definition, case_files)})")
         if ds.attrs.get("complete") != "yes":
             raise CaseError(f"resume: {out} is an interrupted sweep without its checkpoint "
                             f"{store.folder}; start again with overwrite=True")
@@ -289,11 +307,15 @@ def _previous(out, store, definition, dhash, resume, overwrite):
     return None
 
 
-def _differs(old: dict, new: dict) -> str:
+def _differs(old: dict, new: dict, case_files: dict | None = None) -> str:
     """What differs between two definitions (one line)."""
     diff = []
     for k in sorted(set(old) | set(new)):
-        if k == "settings":
+        if k == "files":
+            if old.get(k, {}) != new.get(k, {}):
+                diff.append(changed_files(old.get(k), case_files or {
+                    kk: {"sha256": v} for kk, v in new.get(k, {}).items()}))
+        elif k == "settings":
             a, b = old.get(k, {}), new.get(k, {})
             diff += [f"{kk}: stored {a.get(kk)!r}, now {b.get(kk)!r}"
                      for kk in sorted(set(a) | set(b)) if a.get(kk) != b.get(kk)]
@@ -307,6 +329,10 @@ def _differs(old: dict, new: dict) -> str:
 def _lock(store: PartStore):
     try:
         return store.lock()
+    except OutputError:
+        raise
     except BlockingIOError:
         raise CaseError(f"{store.folder} is in use by another running sweep; wait for it or "
                         f"stop it first") from None
+    except OSError as exc:
+        raise OutputError(write_failure(store.folder, exc)) from None

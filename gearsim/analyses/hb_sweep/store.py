@@ -67,7 +67,9 @@ def stored_points(store, definition_hash: str, n_max: int, branch: bool) -> list
     branch : bool
         NLTV: keep only the unbroken run ``0, 1, ..., k`` (each with its continuation state).
     """
-    records, _bad = store.scan(definition_hash, n_max)
+    then = ("the branch is continued from the last valid point before it (the points after it "
+            "are computed again)" if branch else "it is computed again")
+    records, _bad = store.scan(definition_hash, n_max, then=then)
     pts = []
     for i in sorted(records):
         if branch and (i != len(pts) or not any(k.startswith("state_")
