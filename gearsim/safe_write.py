@@ -64,17 +64,24 @@ _REASONS = {errno.ENOSPC: "no space left on the device",
             errno.EISDIR: "it is a folder"}
 
 
-def write_failure(path: str, exc: BaseException) -> str:
-    """One line: ``path`` cannot be written, and why (from the OSError ``exc``)."""
+def failure_reason(exc: BaseException) -> str:
+    """Why an OSError happened, in words (no file name)."""
     why = _REASONS.get(getattr(exc, "errno", None)) or getattr(exc, "strerror", None)
     if not why:
         why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-    return f"cannot write {os.fspath(path)}: {why}; nothing was written there"
+    return why
+
+
+def write_failure(path: str, exc: BaseException) -> str:
+    """One line: ``path`` cannot be written, and why (from the OSError ``exc``)."""
+    return f"cannot write {os.fspath(path)}: {failure_reason(exc)}; nothing was written there"
 
 
 def check_writable(path: str) -> str:
-    """Check, before any work, that the file ``path`` can be written: its folder exists (it is
-    created) and accepts a new file, and ``path`` is not a folder. Returns ``path``.
+    """Check, before any work, that the file ``path`` can be written: ``path`` is not a folder,
+    and its folder accepts a new file (a probe file is created and removed there), or, when the
+    folder does not exist yet, its nearest existing ancestor is a folder this process may write
+    in (nothing is created then). Returns ``path``.
 
     Raises
     ------
@@ -85,9 +92,18 @@ def check_writable(path: str) -> str:
     if os.path.isdir(path):
         raise OutputError(f"cannot write {path}: it is a folder; give a file name")
     folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        anc = folder
+        while not os.path.exists(anc) and os.path.dirname(anc) != anc:
+            anc = os.path.dirname(anc)
+        if not os.path.isdir(anc):
+            raise OutputError(f"cannot write {path}: {anc} is a file, not a folder")
+        if not os.access(anc, os.W_OK | os.X_OK):
+            raise OutputError(f"cannot write {path}: permission denied (cannot create folders "
+                              f"in {anc})")
+        return path
     probe = os.path.join(folder, f".{os.path.basename(path)}.{uuid.uuid4().hex[:8]}.probe.tmp")
     try:
-        os.makedirs(folder, exist_ok=True)
         fd = os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
         try:
             os.write(fd, b"\0")

@@ -18,6 +18,8 @@ import sys
 
 from gearsim.version import __version__
 from gearsim.errors import CaseError
+from gearsim.cli.outputs import check_outputs
+from gearsim.safe_write import failure_reason
 
 #: Preferred order in --help; any other module in gearsim/commands is added after these.
 ORDER = ("check", "modal", "frf", "ste", "dte", "runup", "sweep", "stability", "campbell",
@@ -105,6 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        check_outputs(args)
         return int(args.func(args) or 0)
     except CaseError as exc:
         flags = command_flags(_subparser(parser, args.command))
@@ -117,6 +120,11 @@ def main(argv: list[str] | None = None) -> int:
         text = translate(str(exc)) if str(exc) else "interrupted"
         print(f"gearsim {args.command}: {text}", file=sys.stderr)
         return 130
+    except OSError as exc:  # a file that cannot be written or read: one line, not a traceback
+        name = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        why = failure_reason(exc)
+        print(f"gearsim {args.command}: {name}{why}", file=sys.stderr)
+        return 1
     except Exception as exc:  # solver failures etc.: one line, not a traceback
         from solvers.errors import SolverError
         if isinstance(exc, SolverError):
