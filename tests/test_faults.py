@@ -155,6 +155,40 @@ def test_sigkill_local_job_no_process_left_resume_bit_identical_overwrite_refuse
             var, run.computed)
 
 
+HOLD = '''
+import fcntl, os, sys
+fh = open(os.path.join(sys.argv[1], "sweep.lock"), "a+b")   # as PartStore.lock
+fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+print("locked", flush=True)
+sys.stdin.read()
+'''
+
+
+def test_overwrite_refused_while_another_process_holds_hb_sweep_or_runup(tmp_path):
+    """The HB sweep and the run-up also refuse overwrite=True while another process holds the
+    checkpoint's lock (before: they deleted its parts), and delete nothing."""
+    from gearsim.analyses.runup import _Checkpoint  # the run-up's checkpoint, as runup() opens it
+    model = gearsim.load(os.path.join(ROOT, "cases", "spur_pair_involute.toml"))
+    (tmp_path / "hold.py").write_text(HOLD)
+    for name, call in (("hb.nc", lambda out: model.hb_sweep("1000:2000:3 rpm", out=out,
+                                                             overwrite=True)),
+                       ("ru.nc", lambda out: _Checkpoint(out, {"format": "t"}, False, True))):
+        out = str(tmp_path / name)
+        folder = parts_folder(out)
+        os.makedirs(folder)
+        keep = os.path.join(folder, "point-0000000.npz")
+        open(keep, "wb").write(b"x")
+        holder = subprocess.Popen([sys.executable, str(tmp_path / "hold.py"), folder],
+                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        try:
+            assert holder.stdout.readline().strip() == b"locked"
+            with pytest.raises(CaseError, match="in use by another running"):
+                call(out)
+            assert os.path.exists(keep)
+        finally:
+            holder.communicate(b"", timeout=30)
+
+
 def test_worker_exits_when_its_parent_is_gone(tmp_path):
     """The worker guard: a child that calls die_with_parent(pid of a parent that is not its
     own) exits at once (the case of a parent that died before the guard was installed)."""
@@ -287,7 +321,7 @@ def test_engine_recomputes_damaged_part_with_warning(tmp_path):
 
 
 # --------------------------------------------------------------------- output files
-def test_unwritable_output_is_found_before_any_work(tmp_path):
+def test_unwritable_output_is_found_before_any_work(tmp_path, capsys):
     """out below a file (not writable for anyone, root included): one OutputError line naming
     the path, and the point function never runs; the CLI says it in one line (exit 2)."""
     blocker = tmp_path / "afile"
@@ -300,12 +334,13 @@ def test_unwritable_output_is_found_before_any_work(tmp_path):
     model = gearsim.load(os.path.join(ROOT, "cases", "spur_pair_involute.toml"))
     with pytest.raises(OutputError):
         model.hb_sweep("1000:2000:3 rpm", out=out)
-    r = subprocess.run([sys.executable, "-m", "gearsim.cli", "study",
-                        os.path.join(ROOT, "cases", "spur_pair_involute.toml"), "--vary",
-                        "gears[0].blank.thickness=20:22:2mm", "--out", out], capture_output=True,
-                       text=True, timeout=120, env=dict(os.environ, PYTHONPATH=ROOT))
-    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
-    assert r.returncode == 2 and len(lines) == 1 and "cannot write" in lines[0], r.stderr
+    from gearsim.cli import main
+    capsys.readouterr()
+    rc = main(["study", os.path.join(ROOT, "cases", "spur_pair_involute.toml"), "--vary",
+               "gears[0].blank.thickness=20:22:2mm", "--out", out])
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert rc == 2 and len(lines) == 1 and "cannot write" in lines[0] and out in lines[0], err
 
 
 @pytest.mark.skipif(os.geteuid() == 0 if hasattr(os, "geteuid") else True,

@@ -131,7 +131,7 @@ def run(args) -> int:
     import gearsim
     from gearsim.analyses.hb_sweep.output import csv_text
     from gearsim.jobs.engine import SweepInterrupted
-    from gearsim.jobs.store import atomic_write_bytes
+    from gearsim.safe_write import write_file_bytes
 
     if args.resume and args.overwrite:
         raise CaseError("--resume and --overwrite exclude each other")
@@ -149,7 +149,7 @@ def run(args) -> int:
     info["result"] = out
     if args.csv:
         text = csv_text(result).encode("utf-8")
-        atomic_write_bytes(args.csv, lambda fh: fh.write(text))
+        write_file_bytes(args.csv, text)
         info["csv"] = args.csv
     if args.plot is not None:
         import matplotlib
