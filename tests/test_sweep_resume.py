@@ -16,7 +16,6 @@ import pytest
 
 from gearsim.jobs import Axis, Grid, PartStore, PointRecord, parts_folder, run_sweep
 from gearsim import safe_write
-from gearsim.jobs import store as store_module
 
 TESTS = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(TESTS)

@@ -22,6 +22,7 @@ import numpy as np
 
 from gearsim.analyses.campbell import order_lines
 
+from gearsim.safe_write import check_writable, write_file_bytes
 from gearsim.version import __version__
 
 RPM = 2 * np.pi / 60
@@ -268,7 +269,10 @@ img{max-width:100%}.skip{color:#777}.fail{color:#b00}h2{border-bottom:1px solid 
 def build_report(model, out: str, quick: bool = False, sections=None,
                  verbose: bool = False) -> str:
     """Write the report page of ``model`` (a :class:`gearsim.model.Model`) to ``out`` (an .html
-    file) and return its path. ``verbose`` prints one line per section as it finishes."""
+    file) and return its path. ``verbose`` prints one line per section as it finishes.
+    ``out`` is checked writable before any section is computed; a failed write raises one
+    :class:`~gearsim.errors.OutputError` line and leaves nothing behind."""
+    check_writable(out)
     ctx = ReportContext(model, quick)
     case = model.case
     parts = []
@@ -293,14 +297,4 @@ def build_report(model, out: str, quick: bool = False, sections=None,
             f"<p>Case file: <code>{html.escape(where)}</code>; gearsim "
             f"{__version__}; {time.strftime('%Y-%m-%d %H:%M')}.</p>" + "".join(parts)
             + "</body></html>")
-    out = os.fspath(out)
-    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-    tmp = out + ".tmp"
-    try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(page)
-        os.replace(tmp, out)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-    return out
+    return write_file_bytes(os.fspath(out), page.encode("utf-8"))

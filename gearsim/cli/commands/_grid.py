@@ -110,5 +110,6 @@ def save_figure(draw, path: str, figsize=(7, 4.5), ncols: int = 1) -> str:
     axes = fig.subplots(1, ncols, squeeze=False)[0]
     draw(*axes)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    from gearsim.cli.commands._figure import write_figure
+    write_figure(fig, path, dpi=110)
     return path

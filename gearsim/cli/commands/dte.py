@@ -116,7 +116,6 @@ def run_grid(args) -> int:
     numbers)."""
     import gearsim
     from gearsim.jobs import SweepInterrupted
-    import sys
     os.makedirs(args.out, exist_ok=True)
     try:
         with cli_names():
@@ -124,9 +123,8 @@ def run_grid(args) -> int:
                 args.speed, args.torque, out=os.path.join(args.out, "dte_grid.nc"),
                 resume=args.resume, overwrite=args.overwrite, executor=args.executor,
                 workers=args.workers, scheduler=args.scheduler, **dte_options(args))
-    except SweepInterrupted as exc:
-        print(f"gearsim dte: {exc}", file=sys.stderr)
-        return 130
+    except SweepInterrupted:  # main() says it in the command's words (--resume), status 130
+        raise
     ds = res.dataset
     rms = ds["dte_rms"].values
     info = {**counts(res), "points": int(ds.sizes["speed"]),

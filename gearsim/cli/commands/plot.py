@@ -106,6 +106,7 @@ def save_panels(ds, var: str, sel: dict, panels: list, path: str) -> str:
     if len(panels) > 1:
         fig.suptitle(f"{ds.attrs.get('case_name', '')} {var}".strip(), fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    from gearsim.cli.commands._figure import write_figure
+    write_figure(fig, path, dpi=110)
     plt.close(fig)
     return path

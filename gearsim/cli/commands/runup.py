@@ -128,9 +128,8 @@ def run_batch(args) -> int:
                 out=os.path.join(args.out, "runup_batch.nc"), resume=args.resume,
                 overwrite=args.overwrite, executor=args.executor, workers=args.workers,
                 scheduler=args.scheduler, max_order=args.max_order, **runup_options(args))
-    except SweepInterrupted as exc:
-        print(f"gearsim runup: {exc}", file=sys.stderr)
-        return 130
+    except SweepInterrupted:  # main() says it in the command's words (--resume), status 130
+        raise
     amp = res.dataset["track_amplitude"].values
     info = {**counts(res), "runups": int(amp.shape[0]),
             "peak_order1_um": [float(np.nanmax(a[0, :, 0]) * 1e6) for a in amp]}

@@ -120,7 +120,8 @@ def save_figure(draw, path: str) -> str:
     fig = Figure(figsize=(8.0, 4.8))
     draw(fig.add_subplot())
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    from gearsim.cli.commands._figure import write_figure
+    write_figure(fig, path, dpi=100)
     return path
 
 
@@ -144,9 +145,8 @@ def run(args) -> int:
                                 scheduler=args.scheduler, resume=args.resume,
                                 overwrite=args.overwrite, retry_failed=args.retry_failed,
                                 out=out)
-    except SweepInterrupted as exc:
-        print(f"gearsim stability: {exc}", file=sys.stderr)
-        return 130
+    except SweepInterrupted:  # main() says it in the command's words (--resume), status 130
+        raise
     except CaseError as exc:
         raise flag_names(exc) from None
     plot = None

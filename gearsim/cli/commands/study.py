@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import os
 import re
-import sys
 
 import numpy as np
 
@@ -77,9 +76,8 @@ def run(args) -> int:
             vary, n_modes=args.modes, rigid=args.rigid, out=out, resume=args.resume,
             overwrite=args.overwrite, retry_failed=args.retry_failed, executor=args.executor,
             workers=args.workers, scheduler=args.scheduler, keep_parts=args.keep_parts)
-    except SweepInterrupted as exc:
-        print(f"gearsim study: {exc}", file=sys.stderr)
-        return 130
+    except SweepInterrupted:  # main() says it in the command's words (--resume), status 130
+        raise
     except CaseError as exc:   # the API's argument names as this command's options
         raise CaseError([_flags(p) for p in exc.problems], exc.source) from None
     _report(result)

@@ -159,7 +159,8 @@ def run(args) -> int:
         fig, ax = plt.subplots(figsize=(8, 5.5))
         result.plot_dte(ax=ax)
         fig.tight_layout()
-        fig.savefig(png, dpi=110)
+        from gearsim.cli.commands._figure import write_figure
+        write_figure(fig, png, dpi=110)
         plt.close(fig)
         info["plot"] = png
     if args.json:
