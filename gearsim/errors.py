@@ -29,3 +29,8 @@ class GearsimWarning(UserWarning):
     """A value that is possible but unusual (a very large tooth count, a pitch-line velocity
     above what gears run at, a free-floating gear, an incomplete plate basis ...). The CLI
     prints each as one line ``gearsim COMMAND: warning: ...``."""
+
+
+class OutputError(CaseError, OSError):
+    """A result, checkpoint or figure file cannot be written (no permission, no space, file-size
+    limit ...): one line naming the file and the reason; nothing half-written is left."""
