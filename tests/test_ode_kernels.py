@@ -290,3 +290,73 @@ def test_schur_preconditioner_solves_the_newton_system():
     sk.schur_solve(A, S, piv, gamma, r, z)
     ref = np.linalg.solve(np.eye(2 * n) - gamma * J, r)
     assert np.max(np.abs(z - ref)) <= 1e-12 * np.max(np.abs(ref))
+
+
+def _modal_system(n=6, n_tau=9, seed=3, springs=True):
+    """Modal coordinates: M = I, diagonal mean stiffness and damping, a periodic rank-2
+    coupling and two dead-zone springs."""
+    rng = np.random.default_rng(seed)
+    tau = 2 * np.pi * np.arange(n_tau) / n_tau
+    w2 = np.geomspace(1.0, 400.0, n)
+    b = rng.normal(size=(2, n))
+    k = 1 + 0.3 * np.cos(tau[:, None] + np.array([0.0, 1.0])[None])
+    K = np.diag(w2)[None] + np.einsum("tj,ja,jb->tab", k, b, b)
+    K = K - (K.mean(axis=0) - np.diag(np.diag(K.mean(axis=0))))[None]    # exact diagonal mean
+    nl = None
+    if springs:
+        nl = DeadZoneSprings(rng.normal(size=(2, n)), 1 + np.abs(rng.normal(size=(6, 2))),
+                             0.1 * rng.normal(size=(3, 2)), backlash=[0.4, np.inf],
+                             c_samples=0.1 + np.abs(rng.normal(size=(6, 2))))
+    return PeriodicSystem(np.eye(n), np.diag(0.04 * np.sqrt(w2)), K,
+                          rng.normal(size=(n_tau, n)), 2.0, nonlinear=nl)
+
+
+def test_cached_rhs_matches_rhs_first_order():
+    """rhs_first_order_cached (mean + low-rank stiffness, core kept for the last phase) equals
+    rhs_first_order to 1e-13 relative (round-off of n = 6 sums), on a cache miss, a hit at
+    the same phase with another state, and a miss again."""
+    m = compile_system(_modal_system(), low_rank=True)
+    assert m.MiD.shape[0] == 1 and m.low_rank > 0
+    rng = np.random.default_rng(5)
+    cache_tau = np.full(1, -1e300)
+    core = np.zeros(m.Kc.shape[1:])
+    for tau in (0.3, 0.3, 2.1, 2.1, -4.0):
+        y = rng.normal(size=2 * m.n)
+        for mode in (np.array([1, 0]), np.array([-1, 1])):
+            ref = m.rhs(tau, y, mode, frozen=True)
+            got = np.empty_like(ref)
+            rk.rhs_first_order_cached(tau, y, m.k_orders, m.MiD, m.MiU, m.Kc, m.V, m.f_orders,
+                                      m.MiF, m.MiC, m.B, m.MiBt, m.S, m.clearance, mode, True,
+                                      cache_tau, core, got)
+            assert cache_tau[0] == tau
+            assert np.max(np.abs(got - ref)) <= 1e-13 * np.max(np.abs(ref))
+
+
+@pytest.mark.parametrize("springs", [True, False])
+def test_modal_preconditioner_solves_the_newton_system(springs):
+    """modal_jacobian/modal_setup/modal_solve (Woodbury on diagonal + low rank) solve
+    (I - gamma J) z = r with J = CompiledSystem.jac (the dense Jacobian, springs on their
+    frozen branches) like numpy.linalg.solve on the 2n x 2n matrix, to 1e-11 relative
+    (round-off; cond < 1e4 here)."""
+    from solvers.ode import schur_kernels as sk
+    from solvers.ode.backend_cvode import modal_structure
+    m = compile_system(_modal_system(springs=springs), low_rank=True)
+    assert modal_structure(m) == (True, "")
+    n, nc, q = m.n, m.n_springs, m.Kc.shape[2]
+    rng = np.random.default_rng(11)
+    kd, cd = np.diag(m.MiD[0]).copy(), np.diag(m.MiC).copy()
+    R = np.ascontiguousarray(np.concatenate([m.V, m.Bt], axis=1))
+    p = R.shape[1]
+    core, Uc = np.zeros(m.Kc.shape[1:]), np.zeros((n, q))
+    kact, cact = np.zeros(nc), np.zeros(nc)
+    dg, L, small, piv = np.zeros(n), np.zeros((n, p)), np.zeros((p, p)), np.zeros(p, np.int64)
+    for tau, gamma in ((0.4, 0.05), (3.3, 0.3)):
+        y, r, z = rng.normal(size=2 * n), rng.normal(size=2 * n), np.empty(2 * n)
+        mode = np.array([1, -1])[:nc]
+        sk.modal_jacobian(tau, y, m.k_orders, m.MiU, m.Kc, m.B, m.S, m.clearance, mode, True,
+                          core, Uc, kact, cact)
+        assert sk.modal_setup(kd, cd, Uc, m.MiBt, R, kact, cact, gamma, dg, L, small, piv)
+        sk.modal_solve(kd, Uc, m.V, m.MiBt, m.B, kact, L, R, dg, small, piv, gamma, r, z)
+        J = m.jac(tau, y, mode, frozen=True)
+        ref = np.linalg.solve(np.eye(2 * n) - gamma * J, r)
+        assert np.max(np.abs(z - ref)) <= 1e-11 * np.max(np.abs(ref))

@@ -39,7 +39,7 @@ from solvers.ode.trajectory import (IntegrationFailed, IntegrationInterrupted,
                                     TrajectoryBuilder)
 
 #: Backend options and their defaults.
-OPTIONS = {"linear_solver": "dense", "jacobian": "auto", "dq_threshold": 100, "max_order": 5,
+OPTIONS = {"linear_solver": "auto", "jacobian": "auto", "dq_threshold": 100, "max_order": 5,
            "max_steps": 5000, "first_step": 0.0, "krylov_dim": 5}
 
 _SUCCESS, _ROOT, _WARNING, _TOO_MUCH_WORK = 0, 2, 99, -1
@@ -58,8 +58,14 @@ def run(spec):
     if jac_opt not in ("auto", "analytic", "dq"):
         raise ValueError(f"options['jacobian'] = {jac_opt!r}: 'auto', 'analytic' or 'dq'")
     lin = o["linear_solver"]
-    if lin not in ("dense", "schur"):
-        raise ValueError(f"options['linear_solver'] = {lin!r}: 'dense' or 'schur'")
+    if lin not in ("auto", "dense", "schur", "modal"):
+        raise ValueError(f"options['linear_solver'] = {lin!r}: 'auto', 'dense', 'schur' or "
+                         "'modal'")
+    modal_ok, modal_why = modal_structure(model)
+    if lin == "modal" and not modal_ok:
+        raise ValueError(f"options['linear_solver'] = 'modal' needs a modal system: {modal_why}")
+    if lin == "auto":
+        lin = "modal" if modal_ok else "dense"
     use_jac = jac_opt == "analytic" or (jac_opt == "auto" and n < o["dq_threshold"])
     caught = []
     count = np.zeros(3, dtype=np.int64)           # rhs, jac, root calls
@@ -69,11 +75,17 @@ def run(spec):
     MiD, MiU, Kc, V = model.MiD, model.MiU, model.Kc, model.V
     B, MiBt, S, cl = model.B, model.MiBt, model.S, model.clearance
     max_norm = spec.max_norm
+    cached = fast and MiD.shape[0] == 1     # mean + low-rank stiffness: keep the last core
+    cache_tau = np.full(1, -1e300)
+    core = np.zeros((Kc.shape[1], Kc.shape[2]))
 
     def rhs(t, y, ydot):
         try:
             count[0] += 1
-            if fast:
+            if cached:
+                rk.rhs_first_order_cached(w * t + tau0, y, ko, MiD, MiU, Kc, V, fo, MiF, MiC, B,
+                                          MiBt, S, cl, mode, frozen, cache_tau, core, ydot)
+            elif fast:
                 rk.rhs_first_order(w * t + tau0, y, ko, MiD, MiU, Kc, V, fo, MiF, MiC, B, MiBt,
                                    S, cl, mode, frozen, ydot)
             else:
@@ -137,6 +149,43 @@ def run(spec):
 
         lin_opts = dict(linsolver="spgmr", precond_type="left", prec_setupfn=psetup,
                         prec_solvefn=psolve, maxl=int(o["krylov_dim"]))
+    elif lin == "modal":
+        q, nc_all = Kc.shape[2], model.n_springs
+        kd, cd = np.ascontiguousarray(np.diag(MiD[0])), np.ascontiguousarray(np.diag(MiC))
+        R = np.ascontiguousarray(np.concatenate([V, model.Bt], axis=1))
+        p = R.shape[1]
+        mcore, Uc = np.zeros((Kc.shape[1], q)), np.zeros((n, q))
+        kact, cact = np.zeros(nc_all), np.zeros(nc_all)
+        dg, L = np.zeros(n), np.zeros((n, p))
+        small, piv = np.zeros((p, p)), np.zeros(p, dtype=np.int64)
+
+        def psetup(t, y, jok, jcur, gamma):
+            try:
+                if not jok:
+                    count[1] += 1
+                    sk.modal_jacobian(phase.tau(t), y, ko, MiU, Kc, B, S, cl, mode, frozen,
+                                      mcore, Uc, kact, cact)
+                    jcur.value = True
+                else:
+                    jcur.value = False
+                if not sk.modal_setup(kd, cd, Uc, MiBt, R, kact, cact, gamma, dg, L, small,
+                                      piv):
+                    return 1                  # recoverable: CVODE retries a smaller step
+            except BaseException as exc:
+                caught.append(exc)
+                return -1
+            return 0
+
+        def psolve(t, y, r, z, gamma, delta, lr):
+            try:
+                sk.modal_solve(kd, Uc, V, MiBt, B, kact, L, R, dg, small, piv, gamma, r, z)
+            except BaseException as exc:
+                caught.append(exc)
+                return -1
+            return 0
+
+        lin_opts = dict(linsolver="spgmr", precond_type="left", prec_setupfn=psetup,
+                        prec_solvefn=psolve, maxl=int(o["krylov_dim"]))
     else:
         lin_opts = dict(linsolver="dense", jacfn=jac if use_jac else None)
 
@@ -156,7 +205,7 @@ def run(spec):
     switcher = ModeSwitcher(builder, 1e-14 * max(1.0, abs(spec.t1)))
     stats = {"n_rhs": 0, "n_jac": 0, "n_lu": 0, "n_restarts": 0, "n_events": 0,
              "n_err_test_fails": 0, "linear_solver": lin,
-             "jacobian": "analytic" if (use_jac or lin == "schur") else "dq"}
+             "jacobian": "analytic" if (use_jac or lin != "dense") else "dq"}
     acc = {"n_steps": 0}
     out = spec.t_out
     t, y = spec.t0, spec.y0.copy()
@@ -255,6 +304,31 @@ def run(spec):
             exc.trajectory = finish("failed", str(exc))
         raise
     return finish("complete")
+
+
+#: Largest off-diagonal of ``M^-1 K_0`` and ``M^-1 C`` relative to their largest diagonal entry
+#: for the ``"modal"`` preconditioner (modal coordinates carry round-off only, ~1e-13).
+MODAL_OFFDIAG_TOL = 1e-8
+
+
+def modal_structure(model):
+    """Whether the ``"modal"`` linear solver applies to ``model``, and why not: a force law of
+    the springs' kind only (no generic ``nonlinear``), a stiffness that is a mean plus a
+    low-rank periodic part (or constant), and diagonal ``M^-1 K_0`` and ``M^-1 C`` (modal
+    coordinates) to ``MODAL_OFFDIAG_TOL``."""
+    if model.generic is not None:
+        return False, "a generic nonlinear force (its Jacobian has no known structure)"
+    if model.MiD.shape[0] != 1:
+        return False, ("the periodic part of K is not low-rank (compile_system's low_rank "
+                       "factorisation was not used)")
+    for name, A in (("M^-1 K_0", model.MiD[0]), ("M^-1 C", model.MiC)):
+        d = np.abs(np.diag(A))
+        off = np.max(np.abs(A - np.diag(np.diag(A)))) if A.size else 0.0
+        scale = np.max(d) if d.size else 0.0
+        if off > MODAL_OFFDIAG_TOL * scale:
+            return False, (f"{name} is not diagonal (largest off-diagonal {off:.3g}, "
+                           f"{off / scale if scale > 0 else np.inf:.3g} of the diagonal)")
+    return True, ""
 
 
 def _last_step(solver):

@@ -103,6 +103,45 @@ def lowrank_matvec(w, U, Kc, V, x, out):
 
 
 @njit(cache=True, fastmath=True)
+def lowrank_core(w, Kc, core):
+    """``core = sum_m w[1+m] Kc[m]`` (r, q): the core of the low-rank part at one phase."""
+    for i in range(core.shape[0]):
+        for k in range(core.shape[1]):
+            core[i, k] = 0.0
+    for m in range(Kc.shape[0]):
+        wm = w[1 + m]
+        for i in range(core.shape[0]):
+            for k in range(core.shape[1]):
+                core[i, k] += wm * Kc[m, i, k]
+
+
+@njit(cache=True, fastmath=True)
+def core_matvec(U, core, V, x, out):
+    """``out += U core V^T x`` for a core already summed (:func:`lowrank_core`)."""
+    r = U.shape[1]
+    q = V.shape[1]
+    if r == 0 or q == 0:
+        return
+    n = x.shape[0]
+    z = np.zeros(q)
+    for j in range(n):
+        xj = x[j]
+        for k in range(q):
+            z[k] += V[j, k] * xj
+    c = np.zeros(r)
+    for i in range(r):
+        s = 0.0
+        for k in range(q):
+            s += core[i, k] * z[k]
+        c[i] = s
+    for i in range(out.shape[0]):
+        s = 0.0
+        for k in range(r):
+            s += U[i, k] * c[k]
+        out[i] += s
+
+
+@njit(cache=True, fastmath=True)
 def lowrank_matrix(w, U, Kc, V, out):
     """``out += U (sum_m w[1+m] Kc[m]) V^T`` (nothing when ``Kc`` is empty)."""
     n_m = Kc.shape[0]
@@ -317,6 +356,51 @@ def rhs_first_order(tau, y, k_orders, MiD, MiU, Kc, V, f_orders, MiF, MiC, B, Mi
     a = np.empty(n)
     accel(tau, x, v, k_orders, MiD, MiU, Kc, V, f_orders, MiF, MiC, B, MiBt, S, backlash, mode,
           frozen, a)
+    for i in range(n):
+        ydot[i] = v[i]
+        ydot[n + i] = a[i]
+
+
+@njit(cache=True, fastmath=True)
+def rhs_first_order_cached(tau, y, k_orders, MiD, MiU, Kc, V, f_orders, MiF, MiC, B, MiBt, S,
+                           backlash, mode, frozen, cache_tau, core, ydot):
+    """:func:`rhs_first_order` for a stiffness ``MiD[0] + MiU core(tau) V^T`` (a dense mean and
+    a low-rank periodic part, ``MiD`` of one layer), keeping the summed core of the last phase
+    in ``core`` / ``cache_tau[0]``: the Newton iterations and the difference-quotient
+    Jacobian-vector products of one step all evaluate at one time, and then cost
+    ``2 n^2 + n (r + q) + r q`` instead of also ``2 H r q`` for the core."""
+    n = y.shape[0] // 2
+    x = y[:n]
+    v = y[n:]
+    n_c = B.shape[0]
+    if tau != cache_tau[0]:
+        wk = np.empty(1 + 2 * k_orders.shape[0])
+        phase_weights(tau, k_orders, wk)
+        lowrank_core(wk, Kc, core)
+        cache_tau[0] = tau
+    wf = np.empty(1 + 2 * f_orders.shape[0])
+    phase_weights(tau, f_orders, wf)
+    a = np.empty(n)
+    stack_vector(wf, MiF, a)
+    kx = np.zeros(n)
+    if Kc.shape[0] > 0:
+        core_matvec(MiU, core, V, x, kx)
+    K0 = MiD[0]
+    for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += K0[i, j] * x[j] + MiC[i, j] * v[j]
+        a[i] -= s + kx[i]
+    if n_c > 0:
+        f = np.empty(n_c)
+        kact = np.empty(n_c)
+        cact = np.empty(n_c)
+        spring_forces(tau, x, v, B, S, backlash, mode, frozen, f, kact, cact)
+        for i in range(n):
+            s = 0.0
+            for j in range(n_c):
+                s += MiBt[i, j] * f[j]
+            a[i] -= s
     for i in range(n):
         ydot[i] = v[i]
         ydot[n + i] = a[i]
