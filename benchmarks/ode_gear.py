@@ -15,7 +15,12 @@ of a few repeats after a warm-up (numba compilation excluded); the integrators l
 thread. Ratios are to scipy BDF measured in the same run. Output:
 ``benchmarks/results/ode_gear.json``.
 
-Usage: ``python benchmarks/ode_gear.py [--periods 5] [--repeats 3] [--configs full 20kHz]``
+Runs: ``cvode`` with the default linear solver (``"auto"``: ``"modal"`` on these modal models),
+``cvode-dense`` and ``cvode-schur``. Wall and process CPU times are both recorded (the CPU-time
+ratio is the fairer one on a shared machine).
+
+Usage: ``python benchmarks/ode_gear.py [--periods 5] [--repeats 3] [--configs full 20kHz]
+[--no-newmark]``
 """
 
 from __future__ import annotations
@@ -52,7 +57,7 @@ def errors(tr, ref, x0, row):
     return ex, ey
 
 
-def bench(config, periods, repeats, have_cvode):
+def bench(config, periods, repeats, have_cvode, newmark=True):
     model = build_lti_model(load_case(str(CASE)))
     gs = gear_system(model, 3000 * 2 * math.pi / 60, 100.0, damping=0.05,
                      max_frequency=CONFIGS[config])
@@ -65,19 +70,24 @@ def bench(config, periods, repeats, have_cvode):
         ex, ey = errors(tr, ref, x0, row)
         return {"error": ex, "dte_error": ey}
 
-    cvode_runs = [("cvode", None, {"linear_solver": "dense"}),
+    cvode_runs = [("cvode", None, {"linear_solver": "auto (modal)"}),
+                  ("cvode-dense", {"linear_solver": "dense"}, {"linear_solver": "dense"}),
                   ("cvode-schur", {"linear_solver": "schur"}, {"linear_solver": "schur"})]
     runs, ratios, t_ref = compare_backends(
         m, x0, T, periods, repeats, have_cvode, errs, f"{config:6s}", cvode_runs,
         newmark_start=512, newmark_tries=8, cap=20.0,
-        extra=lambda: {"load_avg_after": os.getloadavg()[0]})
+        extra=lambda: {"load_avg_after": os.getloadavg()[0]}, newmark=newmark)
     out = {"config": config, "n_modes": int(gs.system.n), "max_frequency_hz": CONFIGS[config],
            "highest_mode_hz": float(gs.frequencies_hz[-1]), "low_rank_of_K_variation":
            m.low_rank, "period_s": T, "periods": periods,
            "reference": {"method": "scipy DOP853", "rtol": 1e-12, "wall_time_s": t_ref},
-           "runs": runs, "speedup_vs_scipy_BDF": ratios}
+           "runs": runs, "speedup_vs_scipy_BDF": ratios,
+           "speedup_cpu_vs_scipy_BDF": {k: v["speedup_cpu_vs_scipy_BDF"] for k, v in
+                                        runs.items() if k != "scipy-BDF"}}
     if have_cvode:
         out["target_cvode_5x_scipy_BDF_met"] = bool(ratios["cvode"] >= 5.0)
+        out["target_cvode_5x_scipy_BDF_met_cpu_time"] = bool(
+            out["speedup_cpu_vs_scipy_BDF"]["cvode"] >= 5.0)
     return out
 
 
@@ -86,6 +96,8 @@ def main(argv=None):
     p.add_argument("--periods", type=int, default=5)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
+    p.add_argument("--no-newmark", action="store_true",
+                   help="leave out newmark (its step tuning takes minutes on the full model)")
     p.add_argument("--out", default=str(Path(__file__).parent / "results" / "ode_gear.json"))
     a = p.parse_args(argv)
     have_cvode, why = cvode_available()
@@ -97,13 +109,16 @@ def main(argv=None):
               "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
                           "processor": platform.processor(), "load_avg_before": load0},
               "versions": versions(have_cvode), "rtol": RTOL, "blas_threads": 1,
-              "cases": [bench(c, a.periods, a.repeats, have_cvode) for c in a.configs]}
+              "cases": [bench(c, a.periods, a.repeats, have_cvode, not a.no_newmark)
+                        for c in a.configs]}
     path = Path(a.out)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(result, indent=2))
     for c in result["cases"]:
         print(f"{c['config']} ({c['n_modes']} modes): speed-up vs scipy BDF " +
-              ", ".join(f"{k} {v:.2f}x" for k, v in c["speedup_vs_scipy_BDF"].items()))
+              ", ".join(f"{k} {v:.2f}x" for k, v in c["speedup_vs_scipy_BDF"].items()) +
+              "; by CPU time " + ", ".join(f"{k} {v:.2f}x" for k, v in
+                                           c["speedup_cpu_vs_scipy_BDF"].items()))
     print(f"written {path}")
     return result
 

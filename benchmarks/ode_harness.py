@@ -15,16 +15,20 @@ from solvers.ode import integrate
 RTOL = 1e-8
 
 
-def timed(fn, repeats, cap=5.0):
+def timed(fn, repeats, cap=5.0, cpu=None):
     """Best wall time of ``repeats`` calls (fewer once one call exceeds ``cap`` s) and the last
-    result."""
-    best, out = np.inf, None
+    result; with a list ``cpu``, the best process CPU time is appended to it (less sensitive
+    than wall time to other jobs on a loaded machine)."""
+    best, best_cpu, out = np.inf, np.inf, None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
         best = min(best, time.perf_counter() - t0)
+        best_cpu = min(best_cpu, time.process_time() - c0)
         if best > cap:
             break
+    if cpu is not None:
+        cpu.append(best_cpu)
     return best, out
 
 
@@ -40,11 +44,14 @@ def versions(have_cvode) -> dict:
 
 
 def compare_backends(m, x0, T, periods, repeats, have_cvode, errors, label, cvode_runs,
-                     newmark_start=4000, newmark_tries=6, cap=5.0, extra=lambda: {}):
+                     newmark_start=4000, newmark_tries=6, cap=5.0, extra=lambda: {},
+                     newmark=True):
     """Time scipy BDF, the ``cvode_runs`` ``(name, options, fields)`` and tuned newmark.
 
     ``errors(trajectory, reference) -> dict`` (its ``"error"`` entry is the accuracy every backend
-    is held to). Returns ``(runs, speedups vs scipy BDF, reference wall time)``.
+    is held to). Returns ``(runs, speedups vs scipy BDF, reference wall time)``; each run also
+    has ``cpu_time_s`` and ``speedup_cpu_vs_scipy_BDF`` (process CPU time). ``newmark=False``
+    leaves out the (slow, tuned) newmark run.
     """
     t_eval = np.linspace(0.0, periods * T, 32 * periods + 1)
     span = (0.0, t_eval[-1])
@@ -59,12 +66,13 @@ def compare_backends(m, x0, T, periods, repeats, have_cvode, errors, label, cvod
     runs = {}
 
     def record(name, fn, **fields):
-        wall, tr = timed(fn, repeats, cap)
+        cpu = []
+        wall, tr = timed(fn, repeats, cap, cpu)
         err = errors(tr, ref)
-        runs[name] = {"wall_time_s": wall, **err, "n_steps": tr.n_steps,
+        runs[name] = {"wall_time_s": wall, "cpu_time_s": cpu[0], **err, "n_steps": tr.n_steps,
                       "n_rhs": tr.stats.get("n_rhs"), "n_lu": tr.stats.get("n_lu"),
                       **extra(), **fields}
-        print(f"  {label} {name:24s} {wall:8.3f} s  "
+        print(f"  {label} {name:24s} {wall:8.3f} s (cpu {cpu[0]:7.3f} s)  "
               + "  ".join(f"{k} {v:.2e}" for k, v in err.items()) + f"  steps {tr.n_steps}",
               flush=True)
 
@@ -73,6 +81,13 @@ def compare_backends(m, x0, T, periods, repeats, have_cvode, errors, label, cvod
         for name, options, fields in cvode_runs:
             record(name, lambda o=options: run("cvode", rtol=RTOL, options=o), rtol=RTOL,
                    **fields)
+    base_cpu = runs["scipy-BDF"]["cpu_time_s"]
+    for k, v in runs.items():
+        v["speedup_cpu_vs_scipy_BDF"] = base_cpu / v["cpu_time_s"]
+    if not newmark:
+        base = runs["scipy-BDF"]["wall_time_s"]
+        return runs, {k: base / v["wall_time_s"] for k, v in runs.items()
+                      if k != "scipy-BDF"}, t_ref
     target = max(r["error"] for r in runs.values())
     h = T / newmark_start
     tuning = []
@@ -84,6 +99,7 @@ def compare_backends(m, x0, T, periods, repeats, have_cvode, errors, label, cvod
         h = T / np.ceil(T / (0.85 * h * np.sqrt(target / e)))
     record("newmark", lambda: run("newmark", options={"step": h}), step=h,
            steps_per_period=T / h, target_error=target, tuning=tuning)
+    runs["newmark"]["speedup_cpu_vs_scipy_BDF"] = base_cpu / runs["newmark"]["cpu_time_s"]
     base = runs["scipy-BDF"]["wall_time_s"]
     ratios = {k: base / v["wall_time_s"] for k, v in runs.items() if k != "scipy-BDF"}
     return runs, ratios, t_ref

@@ -79,3 +79,40 @@ def test_backends_agree_with_each_other(case):
         for b in names[i + 1:]:
             d = np.max(np.abs(runs[a].x - runs[b].x)) / scale
             assert d <= TOL[a] + TOL[b], (a, b, d)
+
+
+def _modal_form(s):
+    """The same model in mass-normalised modal coordinates of (mean K, M): M = I, diagonal
+    mean stiffness and (Rayleigh) damping, the couplings' periodic part of rank 2."""
+    from scipy.linalg import eigh
+    from solvers.periodic import PeriodicSystem
+    K0 = s.K_samples.mean(axis=0)
+    _, Phi = eigh(K0, s.M)
+    K = np.einsum("ia,tij,jb->tab", Phi, s.K_samples, Phi)
+    K -= (K.mean(axis=0) - np.diag(np.diag(K.mean(axis=0))))[None]   # round-off only
+    C = Phi.T @ s.C @ Phi
+    return PeriodicSystem(M=np.eye(s.n), C=np.diag(np.diag(C)), K_samples=K,
+                          F_samples=s.F_samples @ Phi, omega=s.omega), Phi, C
+
+
+def test_modal_linear_solver_on_the_modal_form(case):
+    """cvode with the 'modal' linear solver (picked by 'auto') on the modal form of the same
+    model: the physical response Phi q matches the DOP853 reference of the physical model
+    within TOL['cvode'] (the model is the same to round-off: the off-diagonal modal damping
+    left out is 1e-13 of its diagonal). The physical form has a full mass matrix: 'auto'
+    takes the dense solver there and 'modal' says why it does not apply."""
+    _need_cvode()
+    m, x0, t_eval, ref, scale = case
+    sm, Phi, C = _modal_form(m.system)
+    assert np.max(np.abs(C - np.diag(np.diag(C)))) <= 1e-12 * np.max(np.abs(C))
+    mm = compile_system(sm)
+    q0 = np.linalg.solve(Phi, x0)
+    tr = integrate(mm, (0.0, t_eval[-1]), q0, t_eval=t_eval, backend="cvode", rtol=1e-9)
+    assert tr.stats["linear_solver"] == "modal"
+    err = np.max(np.abs(tr.x @ Phi.T - ref.x)) / scale
+    assert err <= TOL["cvode"], err
+    dense = integrate(m, (0.0, 0.1 * t_eval[-1]), x0, backend="cvode", rtol=1e-9)
+    assert dense.stats["linear_solver"] == "dense"
+    with pytest.raises(ValueError, match="modal.*M\\^-1 K_0 is not diagonal"):
+        integrate(m, (0.0, 0.1 * t_eval[-1]), x0, backend="cvode",
+                  options={"linear_solver": "modal"})

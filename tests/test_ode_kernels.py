@@ -312,7 +312,8 @@ def _modal_system(n=6, n_tau=9, seed=3, springs=True):
 
 
 def test_cached_rhs_matches_rhs_first_order():
-    """rhs_first_order_cached (mean + low-rank stiffness, core kept for the last phase) equals
+    """rhs_first_order_cached (mean + low-rank stiffness, core kept for the last phase) and
+    rhs_modal_cached (the same with diagonal mean stiffness and damping) equal
     rhs_first_order to 1e-13 relative (round-off of n = 6 sums), on a cache miss, a hit at
     the same phase with another state, and a miss again."""
     m = compile_system(_modal_system(), low_rank=True)
@@ -330,6 +331,11 @@ def test_cached_rhs_matches_rhs_first_order():
                                       cache_tau, core, got)
             assert cache_tau[0] == tau
             assert np.max(np.abs(got - ref)) <= 1e-13 * np.max(np.abs(ref))
+            got2 = np.empty_like(ref)      # modal form: diagonal mean stiffness and damping
+            rk.rhs_modal_cached(tau, y, m.k_orders, np.diag(m.MiD[0]).copy(), m.MiU, m.Kc,
+                                m.V, m.f_orders, m.MiF, np.diag(m.MiC).copy(), m.B, m.MiBt,
+                                m.S, m.clearance, mode, True, cache_tau, core, got2)
+            assert np.max(np.abs(got2 - ref)) <= 1e-13 * np.max(np.abs(ref))
 
 
 @pytest.mark.parametrize("springs", [True, False])

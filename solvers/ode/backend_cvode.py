@@ -76,13 +76,18 @@ def run(spec):
     B, MiBt, S, cl = model.B, model.MiBt, model.S, model.clearance
     max_norm = spec.max_norm
     cached = fast and MiD.shape[0] == 1     # mean + low-rank stiffness: keep the last core
+    diagonal = cached and modal_structure(model, MODAL_RHS_TOL)[0]
     cache_tau = np.full(1, -1e300)
     core = np.zeros((Kc.shape[1], Kc.shape[2]))
+    kd, cd = np.ascontiguousarray(np.diag(MiD[0])), np.ascontiguousarray(np.diag(MiC))
 
     def rhs(t, y, ydot):
         try:
             count[0] += 1
-            if cached:
+            if diagonal:
+                rk.rhs_modal_cached(w * t + tau0, y, ko, kd, MiU, Kc, V, fo, MiF, cd, B, MiBt,
+                                    S, cl, mode, frozen, cache_tau, core, ydot)
+            elif cached:
                 rk.rhs_first_order_cached(w * t + tau0, y, ko, MiD, MiU, Kc, V, fo, MiF, MiC, B,
                                           MiBt, S, cl, mode, frozen, cache_tau, core, ydot)
             elif fast:
@@ -151,7 +156,6 @@ def run(spec):
                         prec_solvefn=psolve, maxl=int(o["krylov_dim"]))
     elif lin == "modal":
         q, nc_all = Kc.shape[2], model.n_springs
-        kd, cd = np.ascontiguousarray(np.diag(MiD[0])), np.ascontiguousarray(np.diag(MiC))
         R = np.ascontiguousarray(np.concatenate([V, model.Bt], axis=1))
         p = R.shape[1]
         mcore, Uc = np.zeros((Kc.shape[1], q)), np.zeros((n, q))
@@ -306,28 +310,36 @@ def run(spec):
     return finish("complete")
 
 
-#: Largest off-diagonal of ``M^-1 K_0`` and ``M^-1 C`` relative to their largest diagonal entry
-#: for the ``"modal"`` preconditioner (modal coordinates carry round-off only, ~1e-13).
+#: Largest off-diagonal entry ``|A_ij|`` of ``M^-1 K_0`` and ``M^-1 C`` relative to
+#: ``sqrt(|A_ii A_jj|)`` for the ``"modal"`` preconditioner to apply.
 MODAL_OFFDIAG_TOL = 1e-8
 
+#: The same bound for the right-hand side itself to drop the off-diagonal entries: they are
+#: then round-off of the modal transformation (assembly III: 1.6e-11), and leaving them out
+#: changes the modes by that relative amount and the frequencies by its square, two orders
+#: below the error of an integration at rtol 1e-8.
+MODAL_RHS_TOL = 1e-10
 
-def modal_structure(model):
+
+def modal_structure(model, tol=MODAL_OFFDIAG_TOL):
     """Whether the ``"modal"`` linear solver applies to ``model``, and why not: a force law of
     the springs' kind only (no generic ``nonlinear``), a stiffness that is a mean plus a
     low-rank periodic part (or constant), and diagonal ``M^-1 K_0`` and ``M^-1 C`` (modal
-    coordinates) to ``MODAL_OFFDIAG_TOL``."""
+    coordinates) to ``tol`` (``|A_ij| <= tol sqrt(|A_ii A_jj|)``)."""
     if model.generic is not None:
         return False, "a generic nonlinear force (its Jacobian has no known structure)"
     if model.MiD.shape[0] != 1:
         return False, ("the periodic part of K is not low-rank (compile_system's low_rank "
                        "factorisation was not used)")
     for name, A in (("M^-1 K_0", model.MiD[0]), ("M^-1 C", model.MiC)):
-        d = np.abs(np.diag(A))
-        off = np.max(np.abs(A - np.diag(np.diag(A)))) if A.size else 0.0
-        scale = np.max(d) if d.size else 0.0
-        if off > MODAL_OFFDIAG_TOL * scale:
-            return False, (f"{name} is not diagonal (largest off-diagonal {off:.3g}, "
-                           f"{off / scale if scale > 0 else np.inf:.3g} of the diagonal)")
+        d = np.sqrt(np.abs(np.diag(A)))
+        off = np.abs(A - np.diag(np.diag(A)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rel = np.where(off > 0, off / (d[:, None] * d[None, :]), 0.0)
+        worst = float(np.max(rel)) if rel.size else 0.0
+        if not worst <= tol:
+            return False, (f"{name} is not diagonal (an off-diagonal entry is {worst:.3g} of "
+                           f"the geometric mean of its two diagonal entries, allowed {tol:g})")
     return True, ""
 
 

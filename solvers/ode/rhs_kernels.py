@@ -407,6 +407,46 @@ def rhs_first_order_cached(tau, y, k_orders, MiD, MiU, Kc, V, f_orders, MiF, MiC
 
 
 @njit(cache=True, fastmath=True)
+def rhs_modal_cached(tau, y, k_orders, kd, MiU, Kc, V, f_orders, MiF, cd, B, MiBt, S, backlash,
+                     mode, frozen, cache_tau, core, ydot):
+    """:func:`rhs_first_order_cached` in modal coordinates: the mean stiffness and the damping
+    (times ``M^-1``) are the diagonals ``kd``, ``cd``, so that a call costs
+    ``n (r + q + 2) + r q`` (the caller checks that the off-diagonal entries it leaves out are
+    round-off, see :func:`solvers.ode.backend_cvode.modal_structure`)."""
+    n = y.shape[0] // 2
+    x = y[:n]
+    v = y[n:]
+    n_c = B.shape[0]
+    if tau != cache_tau[0]:
+        wk = np.empty(1 + 2 * k_orders.shape[0])
+        phase_weights(tau, k_orders, wk)
+        lowrank_core(wk, Kc, core)
+        cache_tau[0] = tau
+    wf = np.empty(1 + 2 * f_orders.shape[0])
+    phase_weights(tau, f_orders, wf)
+    a = np.empty(n)
+    stack_vector(wf, MiF, a)
+    kx = np.zeros(n)
+    if Kc.shape[0] > 0:
+        core_matvec(MiU, core, V, x, kx)
+    for i in range(n):
+        a[i] -= kd[i] * x[i] + cd[i] * v[i] + kx[i]
+    if n_c > 0:
+        f = np.empty(n_c)
+        kact = np.empty(n_c)
+        cact = np.empty(n_c)
+        spring_forces(tau, x, v, B, S, backlash, mode, frozen, f, kact, cact)
+        for i in range(n):
+            s = 0.0
+            for j in range(n_c):
+                s += MiBt[i, j] * f[j]
+            a[i] -= s
+    for i in range(n):
+        ydot[i] = v[i]
+        ydot[n + i] = a[i]
+
+
+@njit(cache=True, fastmath=True)
 def jac_first_order(tau, y, k_orders, MiD, MiU, Kc, V, MiC, B, MiBt, S, backlash, mode, frozen,
                     J):
     """Dense Jacobian ``d ydot / d y`` (2n, 2n) of :func:`rhs_first_order` (in place)."""
