@@ -407,15 +407,11 @@ def integration_failure(exc, where: str, backend: str) -> DTEFailed:
     return DTEFailed(f"{where}: {backend}{at}{step} failed: {why}. Try {tip}", traj)
 
 
-#: From this many modal coordinates cvode uses its Schur-complement Krylov solver by default
-#: (benchmarks/ode_gear.py: 1.5-3 times faster than its dense solver at 43 and 91 modes).
-SCHUR_FROM = 40
-
-
 def _backend_options(backend, options, steps_per_period, n=0):
+    # cvode's default linear solver ("auto") takes the modal Woodbury preconditioner on these
+    # modal models, the Schur-complement one from 40 coordinates otherwise
+    # (solvers.ode.backend_cvode; benchmarks/ode_gear.py)
     opts = dict(options or {})
-    if backend == "cvode" and n >= SCHUR_FROM:
-        opts.setdefault("linear_solver", "schur")
     if backend == "newmark" and steps_per_period is not None:
         if not (isinstance(steps_per_period, (int, np.integer)) and steps_per_period >= 8):
             raise CaseError(f"steps_per_period = {steps_per_period!r}: an integer >= 8")

@@ -1,11 +1,23 @@
-"""cvode backend: SUNDIALS CVODE (variable-order BDF, Newton, dense direct linear solver)
-through scikits.odes.
+"""cvode backend: SUNDIALS CVODE (variable-order BDF, Newton; dense direct or preconditioned
+GMRES linear solver) through scikits.odes.
 
 * Right-hand side: the numba kernel :func:`~solvers.ode.rhs_kernels.rhs_first_order`, called
-  with the phase computed inline for a uniform phase.
+  with the phase computed inline for a uniform phase. For a stiffness that is a mean plus a
+  low-rank periodic part (``compile_system``'s factorisation) the summed core of the last
+  phase is kept (:func:`~solvers.ode.rhs_kernels.rhs_first_order_cached`: the Newton
+  iterations and Jacobian-vector products of a step share one time), and in modal coordinates
+  (:func:`modal_structure` to ``MODAL_RHS_TOL``) the mean stiffness and damping are applied as
+  diagonals (:func:`~solvers.ode.rhs_kernels.rhs_modal_cached`).
 * Linear solver ``options["linear_solver"]``:
 
-  - ``"dense"`` (default): SUNDIALS' dense direct solver on the 2n x 2n Newton matrix, with
+  - ``"auto"`` (default): ``"modal"`` where :func:`modal_structure` allows it, else
+    ``"schur"`` from ``SCHUR_FROM`` (40) coordinates, else ``"dense"``.
+  - ``"modal"``: GMRES (SPGMR) preconditioned by the Newton matrix of the modal structure
+    (diagonal mean stiffness and damping, low-rank mesh stiffness and springs), solved by the
+    Woodbury identity with a (q + n_c)-square factorisation
+    (:func:`~solvers.ode.schur_kernels.modal_setup`): O(n p^2) per setup, O(n p) per solve.
+    The preconditioner is the Newton matrix to round-off, so GMRES takes one iteration.
+  - ``"dense"``: SUNDIALS' dense direct solver on the 2n x 2n Newton matrix, with
     the analytic Jacobian (:func:`~solvers.ode.rhs_kernels.jac_first_order`) below
     ``options["dq_threshold"]`` degrees of freedom (default 100) and CVODE's own difference
     quotients above: scikits.odes copies a user Jacobian into the SUNDIALS matrix element by
@@ -44,6 +56,11 @@ OPTIONS = {"linear_solver": "auto", "jacobian": "auto", "dq_threshold": 100, "ma
 
 _SUCCESS, _ROOT, _WARNING, _TOO_MUCH_WORK = 0, 2, 99, -1
 
+#: ``linear_solver="auto"`` without modal structure: the Schur-complement Krylov solver from
+#: this many coordinates, the dense direct solver below (benchmarks/ode_gear.py: the Schur
+#: solver 1.5-3 times faster than the dense one at 43 and 91 modes).
+SCHUR_FROM = 40
+
 
 def run(spec):
     """Run one integration (see :func:`solvers.ode.integrate`)."""
@@ -65,7 +82,7 @@ def run(spec):
     if lin == "modal" and not modal_ok:
         raise ValueError(f"options['linear_solver'] = 'modal' needs a modal system: {modal_why}")
     if lin == "auto":
-        lin = "modal" if modal_ok else "dense"
+        lin = "modal" if modal_ok else "schur" if n >= SCHUR_FROM else "dense"
     use_jac = jac_opt == "analytic" or (jac_opt == "auto" and n < o["dq_threshold"])
     caught = []
     count = np.zeros(3, dtype=np.int64)           # rhs, jac, root calls
