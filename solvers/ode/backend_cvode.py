@@ -1,11 +1,23 @@
-"""cvode backend: SUNDIALS CVODE (variable-order BDF, Newton, dense direct linear solver)
-through scikits.odes.
+"""cvode backend: SUNDIALS CVODE (variable-order BDF, Newton; dense direct or preconditioned
+GMRES linear solver) through scikits.odes.
 
 * Right-hand side: the numba kernel :func:`~solvers.ode.rhs_kernels.rhs_first_order`, called
-  with the phase computed inline for a uniform phase.
+  with the phase computed inline for a uniform phase. For a stiffness that is a mean plus a
+  low-rank periodic part (``compile_system``'s factorisation) the summed core of the last
+  phase is kept (:func:`~solvers.ode.rhs_kernels.rhs_first_order_cached`: the Newton
+  iterations and Jacobian-vector products of a step share one time), and in modal coordinates
+  (:func:`modal_structure` to ``MODAL_RHS_TOL``) the mean stiffness and damping are applied as
+  diagonals (:func:`~solvers.ode.rhs_kernels.rhs_modal_cached`).
 * Linear solver ``options["linear_solver"]``:
 
-  - ``"dense"`` (default): SUNDIALS' dense direct solver on the 2n x 2n Newton matrix, with
+  - ``"auto"`` (default): ``"modal"`` where :func:`modal_structure` allows it, else
+    ``"schur"`` from ``SCHUR_FROM`` (40) coordinates, else ``"dense"``.
+  - ``"modal"``: GMRES (SPGMR) preconditioned by the Newton matrix of the modal structure
+    (diagonal mean stiffness and damping, low-rank mesh stiffness and springs), solved by the
+    Woodbury identity with a (q + n_c)-square factorisation
+    (:func:`~solvers.ode.schur_kernels.modal_setup`): O(n p^2) per setup, O(n p) per solve.
+    The preconditioner is the Newton matrix to round-off, so GMRES takes one iteration.
+  - ``"dense"``: SUNDIALS' dense direct solver on the 2n x 2n Newton matrix, with
     the analytic Jacobian (:func:`~solvers.ode.rhs_kernels.jac_first_order`) below
     ``options["dq_threshold"]`` degrees of freedom (default 100) and CVODE's own difference
     quotients above: scikits.odes copies a user Jacobian into the SUNDIALS matrix element by
@@ -39,10 +51,15 @@ from solvers.ode.trajectory import (IntegrationFailed, IntegrationInterrupted,
                                     TrajectoryBuilder)
 
 #: Backend options and their defaults.
-OPTIONS = {"linear_solver": "dense", "jacobian": "auto", "dq_threshold": 100, "max_order": 5,
+OPTIONS = {"linear_solver": "auto", "jacobian": "auto", "dq_threshold": 100, "max_order": 5,
            "max_steps": 5000, "first_step": 0.0, "krylov_dim": 5}
 
 _SUCCESS, _ROOT, _WARNING, _TOO_MUCH_WORK = 0, 2, 99, -1
+
+#: ``linear_solver="auto"`` without modal structure: the Schur-complement Krylov solver from
+#: this many coordinates, the dense direct solver below (benchmarks/ode_gear.py: the Schur
+#: solver 1.5-3 times faster than the dense one at 43 and 91 modes).
+SCHUR_FROM = 40
 
 
 def run(spec):
@@ -58,8 +75,14 @@ def run(spec):
     if jac_opt not in ("auto", "analytic", "dq"):
         raise ValueError(f"options['jacobian'] = {jac_opt!r}: 'auto', 'analytic' or 'dq'")
     lin = o["linear_solver"]
-    if lin not in ("dense", "schur"):
-        raise ValueError(f"options['linear_solver'] = {lin!r}: 'dense' or 'schur'")
+    if lin not in ("auto", "dense", "schur", "modal"):
+        raise ValueError(f"options['linear_solver'] = {lin!r}: 'auto', 'dense', 'schur' or "
+                         "'modal'")
+    modal_ok, modal_why = modal_structure(model)
+    if lin == "modal" and not modal_ok:
+        raise ValueError(f"options['linear_solver'] = 'modal' needs a modal system: {modal_why}")
+    if lin == "auto":
+        lin = "modal" if modal_ok else "schur" if n >= SCHUR_FROM else "dense"
     use_jac = jac_opt == "analytic" or (jac_opt == "auto" and n < o["dq_threshold"])
     caught = []
     count = np.zeros(3, dtype=np.int64)           # rhs, jac, root calls
@@ -69,11 +92,22 @@ def run(spec):
     MiD, MiU, Kc, V = model.MiD, model.MiU, model.Kc, model.V
     B, MiBt, S, cl = model.B, model.MiBt, model.S, model.clearance
     max_norm = spec.max_norm
+    cached = fast and MiD.shape[0] == 1     # mean + low-rank stiffness: keep the last core
+    diagonal = cached and modal_structure(model, MODAL_RHS_TOL)[0]
+    cache_tau = np.full(1, -1e300)
+    core = np.zeros((Kc.shape[1], Kc.shape[2]))
+    kd, cd = np.ascontiguousarray(np.diag(MiD[0])), np.ascontiguousarray(np.diag(MiC))
 
     def rhs(t, y, ydot):
         try:
             count[0] += 1
-            if fast:
+            if diagonal:
+                rk.rhs_modal_cached(w * t + tau0, y, ko, kd, MiU, Kc, V, fo, MiF, cd, B, MiBt,
+                                    S, cl, mode, frozen, cache_tau, core, ydot)
+            elif cached:
+                rk.rhs_first_order_cached(w * t + tau0, y, ko, MiD, MiU, Kc, V, fo, MiF, MiC, B,
+                                          MiBt, S, cl, mode, frozen, cache_tau, core, ydot)
+            elif fast:
                 rk.rhs_first_order(w * t + tau0, y, ko, MiD, MiU, Kc, V, fo, MiF, MiC, B, MiBt,
                                    S, cl, mode, frozen, ydot)
             else:
@@ -137,6 +171,42 @@ def run(spec):
 
         lin_opts = dict(linsolver="spgmr", precond_type="left", prec_setupfn=psetup,
                         prec_solvefn=psolve, maxl=int(o["krylov_dim"]))
+    elif lin == "modal":
+        q, nc_all = Kc.shape[2], model.n_springs
+        R = np.ascontiguousarray(np.concatenate([V, model.Bt], axis=1))
+        p = R.shape[1]
+        mcore, Uc = np.zeros((Kc.shape[1], q)), np.zeros((n, q))
+        kact, cact = np.zeros(nc_all), np.zeros(nc_all)
+        dg, L = np.zeros(n), np.zeros((n, p))
+        small, piv = np.zeros((p, p)), np.zeros(p, dtype=np.int64)
+
+        def psetup(t, y, jok, jcur, gamma):
+            try:
+                if not jok:
+                    count[1] += 1
+                    sk.modal_jacobian(phase.tau(t), y, ko, MiU, Kc, B, S, cl, mode, frozen,
+                                      mcore, Uc, kact, cact)
+                    jcur.value = True
+                else:
+                    jcur.value = False
+                if not sk.modal_setup(kd, cd, Uc, MiBt, R, kact, cact, gamma, dg, L, small,
+                                      piv):
+                    return 1                  # recoverable: CVODE retries a smaller step
+            except BaseException as exc:
+                caught.append(exc)
+                return -1
+            return 0
+
+        def psolve(t, y, r, z, gamma, delta, lr):
+            try:
+                sk.modal_solve(kd, Uc, V, MiBt, B, kact, L, R, dg, small, piv, gamma, r, z)
+            except BaseException as exc:
+                caught.append(exc)
+                return -1
+            return 0
+
+        lin_opts = dict(linsolver="spgmr", precond_type="left", prec_setupfn=psetup,
+                        prec_solvefn=psolve, maxl=int(o["krylov_dim"]))
     else:
         lin_opts = dict(linsolver="dense", jacfn=jac if use_jac else None)
 
@@ -156,7 +226,7 @@ def run(spec):
     switcher = ModeSwitcher(builder, 1e-14 * max(1.0, abs(spec.t1)))
     stats = {"n_rhs": 0, "n_jac": 0, "n_lu": 0, "n_restarts": 0, "n_events": 0,
              "n_err_test_fails": 0, "linear_solver": lin,
-             "jacobian": "analytic" if (use_jac or lin == "schur") else "dq"}
+             "jacobian": "analytic" if (use_jac or lin != "dense") else "dq"}
     acc = {"n_steps": 0}
     out = spec.t_out
     t, y = spec.t0, spec.y0.copy()
@@ -255,6 +325,39 @@ def run(spec):
             exc.trajectory = finish("failed", str(exc))
         raise
     return finish("complete")
+
+
+#: Largest off-diagonal entry ``|A_ij|`` of ``M^-1 K_0`` and ``M^-1 C`` relative to
+#: ``sqrt(|A_ii A_jj|)`` for the ``"modal"`` preconditioner to apply.
+MODAL_OFFDIAG_TOL = 1e-8
+
+#: The same bound for the right-hand side itself to drop the off-diagonal entries: they are
+#: then round-off of the modal transformation (assembly III: 1.6e-11), and leaving them out
+#: changes the modes by that relative amount and the frequencies by its square, two orders
+#: below the error of an integration at rtol 1e-8.
+MODAL_RHS_TOL = 1e-10
+
+
+def modal_structure(model, tol=MODAL_OFFDIAG_TOL):
+    """Whether the ``"modal"`` linear solver applies to ``model``, and why not: a force law of
+    the springs' kind only (no generic ``nonlinear``), a stiffness that is a mean plus a
+    low-rank periodic part (or constant), and diagonal ``M^-1 K_0`` and ``M^-1 C`` (modal
+    coordinates) to ``tol`` (``|A_ij| <= tol sqrt(|A_ii A_jj|)``)."""
+    if model.generic is not None:
+        return False, "a generic nonlinear force (its Jacobian has no known structure)"
+    if model.MiD.shape[0] != 1:
+        return False, ("the periodic part of K is not low-rank (compile_system's low_rank "
+                       "factorisation was not used)")
+    for name, A in (("M^-1 K_0", model.MiD[0]), ("M^-1 C", model.MiC)):
+        d = np.sqrt(np.abs(np.diag(A)))
+        off = np.abs(A - np.diag(np.diag(A)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rel = np.where(off > 0, off / (d[:, None] * d[None, :]), 0.0)
+        worst = float(np.max(rel)) if rel.size else 0.0
+        if not worst <= tol:
+            return False, (f"{name} is not diagonal (an off-diagonal entry is {worst:.3g} of "
+                           f"the geometric mean of its two diagonal entries, allowed {tol:g})")
+    return True, ""
 
 
 def _last_step(solver):
