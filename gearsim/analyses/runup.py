@@ -402,10 +402,11 @@ def runup_system(gs: GearSystem, speed_from: float, speed_to: float, duration: f
                  rtol: float = 1e-7, max_step=None, start: str = "steady",
                  max_order: float = 6.0, chunks: int = 50, progress=None, out=None,
                  resume: bool = False, overwrite: bool = False, callback=None,
-                 case_text: str = "") -> RunupResult:
+                 case_text: str = "", engine: str = "auto") -> RunupResult:
     """:func:`runup` of a prepared reduced system (speeds [rad/s], duration [s]; the case's
     damping as the system has it); ``case_text`` is recorded and hashed for resume."""
     from solvers.ode import compile_system, integrate
+    from solvers.ode.sweep_kernel import sweep_integrate
     from solvers.ode.trajectory import IntegrationFailed, IntegrationInterrupted
     from solvers.steady_state import SteadyStateNotReached, steady_state
 
@@ -417,6 +418,7 @@ def runup_system(gs: GearSystem, speed_from: float, speed_to: float, duration: f
         raise CaseError(f"backend = {backend!r}: one of newmark, cvode, scipy")
     if start not in ("steady", "static"):
         raise CaseError(f"start = {start!r}: 'steady' or 'static'")
+    engine = _engine(engine, backend, gs)
     steps_per_period = 128 if steps_per_period is None else steps_per_period
     for name, v, lo in (("orders", orders, 1), ("block_periods", block_periods, 1),
                         ("steps_per_period", steps_per_period, 8), ("chunks", chunks, 1)):
@@ -449,6 +451,8 @@ def runup_system(gs: GearSystem, speed_from: float, speed_to: float, duration: f
     sys0 = gs.at_speed(speed_from)
     cs = compile_system(sys0)
     meshes = gs.meshes
+    B_out = np.vstack([np.atleast_2d(sys0.outputs[f"dte:{m}"]) for m in meshes]) \
+        if engine == "kernel" else None
     settings = {"speed_from": speed_from, "speed_to": speed_to, "duration": float(duration),
                 "torque": gs.torque, "backend": backend, "nonlinear": gs.nonlinear,
                 "rotation_terms": "rotation" in gs.info["include"], "orders": int(orders),
@@ -456,7 +460,7 @@ def runup_system(gs: GearSystem, speed_from: float, speed_to: float, duration: f
                 int(steps_per_period), "rtol": rtol, "max_step": max_step, "start": start,
                 "samples": gs.info["samples"], "damping": gs.model.case.modal_damping_ratio,
                 "max_frequency": gs.info["max_frequency"], "max_order": max_order,
-                "chunks": int(chunks), "n_modes": gs.info["n_modes"]}
+                "chunks": int(chunks), "n_modes": gs.info["n_modes"], "engine": engine}
     definition = _definition(case_text, settings)
     ck = _Checkpoint(out, definition, resume, overwrite) if out is not None else None
     if ck is not None and ck.finished is not None:
@@ -510,11 +514,13 @@ def runup_system(gs: GearSystem, speed_from: float, speed_to: float, duration: f
             acc[m]["tr"] += list(c)
             acc[m]["sp"] += list(sp)
             acc[m]["mean"] += list(mean)
-        for b in range(nb):
-            tm = float(ph.time_of(2 * np.pi * P * (first_block + b + 0.5)))
-            times.append(tm)
-            speeds.append(float(ph.omega(tm)) * gs.base_period_revolutions)
+        _block_times(first_block, nb)
         return nb
+
+    def _block_times(first_block, nb):
+        tm = ph.time_of(2 * np.pi * P * (first_block + np.arange(nb) + 0.5))
+        times.extend(tm.tolist())
+        speeds.extend((ph.omega(tm) * gs.base_period_revolutions).tolist())
 
     bar = progress_bar(n_blocks, where, "block", enabled=progress, initial=done, leave=False)
     kw = {"rtol": rtol, "options": opts}
@@ -527,7 +533,16 @@ def runup_system(gs: GearSystem, speed_from: float, speed_to: float, duration: f
         kw["progress"] = tick
     try:
         if x is None:
-            if start == "steady":
+            if start == "steady" and engine == "kernel":
+                from solvers.errors import SolverError
+                from solvers.shooting import periodic_orbit
+                try:
+                    orb = periodic_orbit(cs, method="linear", samples=S)
+                except SolverError as exc:
+                    raise DTEFailed(f"{where}: no steady state at the start speed: {exc}") \
+                        from None
+                x, v, modes = orb.x[0], orb.v[0], np.zeros(0, np.int64)
+            elif start == "steady":
                 try:
                     ss = steady_state(cs, backend=backend, tol=1e-7, max_periods=2000,
                                       samples=S, **{k: v_ for k, v_ in kw.items()
@@ -546,6 +561,41 @@ def runup_system(gs: GearSystem, speed_from: float, speed_to: float, duration: f
             t_eval[0] = t_now if done else 0.0
             span = (t_eval[0], t_eval[-1])
             n0 = len(times)
+            if engine == "kernel":
+                try:
+                    x, v, Y, _ = sweep_integrate(cs, ph.omega0, ph.alpha, span[0], span[1], x,
+                                                 v, opts["step"], t_eval, B_out)
+                except IntegrationFailed as exc:
+                    sp = float(ph.omega(exc.t)) * gs.base_period_revolutions
+                    raise integration_failure(exc, f"{where}, at {sp * RPM:.6g} rpm", backend) \
+                        from None
+                if not np.all(np.isfinite(Y)):
+                    raise DTEFailed(f"{where}: non-finite DTE near "
+                                    f"{float(ph.omega(span[1])) * gs.base_period_revolutions * RPM:.6g} rpm")
+                L = S * P
+                for i, m in enumerate(meshes):
+                    c, sp_, mean = _blocks(Y[: (b1 - done) * L, i], S, P,
+                                           gs.mesh_harmonics.get(m, 1),
+                                           np.arange(1, orders + 1), max_bin)
+                    acc[m]["tr"] += list(c)
+                    acc[m]["sp"] += list(sp_)
+                    acc[m]["mean"] += list(mean)
+                _block_times(done, b1 - done)
+                done, t_now, modes = b1, float(span[1]), np.zeros(0, np.int64)
+                if ck is not None:
+                    ck.write(chunk, {
+                        "done": np.array(done), "x": x, "v": v,
+                        "modes": np.asarray(modes, np.int64), "t": np.array(t_now),
+                        "time": np.array(times[n0:]), "speed": np.array(speeds[n0:]),
+                        "tracks": np.array([acc[m]["tr"][n0:] for m in meshes], complex),
+                        "spectrum": np.array([acc[m]["sp"][n0:] for m in meshes], float),
+                        "mean": np.array([acc[m]["mean"][n0:] for m in meshes], float)})
+                chunk += 1
+                bar.n = done
+                bar.refresh()
+                if callback is not None:
+                    callback(done, n_blocks)
+                continue
             try:
                 tr = integrate(cs, span, x, v, backend=backend, t_eval=t_eval, phase=phase,
                                modes0=modes, **kw)
@@ -600,7 +650,8 @@ def runup(model, speed_from, speed_to, duration, torque=None, *, damping=None,
           steps_per_period: int | None = None, rtol: float = 1e-7, max_step=None,
           start: str = "steady", samples: int = 32, max_frequency=None,
           max_order: float = 6.0, chunks: int = 50, progress=None, out=None,
-          resume: bool = False, overwrite: bool = False, callback=None) -> RunupResult:
+          resume: bool = False, overwrite: bool = False, callback=None,
+          engine: str = "auto") -> RunupResult:
     """Run-up (``speed_to > speed_from``) or run-down with DTE order tracks.
 
     Parameters
@@ -643,6 +694,13 @@ def runup(model, speed_from, speed_to, duration, torque=None, *, damping=None,
         Discard what ``out`` holds and start again.
     callback : callable ``(blocks_done, n_blocks) -> None``, optional
         Called after every chunk (may raise KeyboardInterrupt).
+    engine : {"auto", "kernel", "python"}
+        ``"kernel"``: each chunk in one compiled loop (:mod:`solvers.ode.sweep_kernel`: ramp
+        phase, trigonometric ``K``/``F``, the generalized-alpha step solved directly, the
+        order-tracking samples) with the start from shooting (:func:`solvers.shooting.
+        periodic_orbit`); the linear model with newmark only. ``"python"``: chunks through
+        :func:`solvers.ode.integrate` (every backend, contact events; the start by
+        integrating until steady). ``"auto"``: the kernel where it applies.
 
     Raises
     ------
@@ -671,7 +729,27 @@ def runup(model, speed_from, speed_to, duration, torque=None, *, damping=None,
                         steps_per_period=steps_per_period, rtol=rtol, max_step=max_step,
                         start=start, max_order=max_order, chunks=chunks, progress=progress,
                         out=out, resume=resume, overwrite=overwrite, callback=callback,
-                        case_text=model.text)
+                        case_text=model.text, engine=engine)
+
+
+#: Run-up engines: the fused compiled loop (:mod:`solvers.ode.sweep_kernel`) or the general
+#: path through :func:`solvers.ode.integrate` (any backend, contact events).
+ENGINES = ("auto", "kernel", "python")
+
+
+def _engine(engine, backend, gs) -> str:
+    """Resolve ``engine``: ``"kernel"`` for the linear (LTV) model with newmark, else
+    ``"python"``."""
+    if engine not in ENGINES:
+        raise CaseError(f"engine = {engine!r}: one of {', '.join(ENGINES)}")
+    fits = backend == "newmark" and not gs.nonlinear and gs.system.nonlinear is None
+    if engine == "kernel" and not fits:
+        raise CaseError(f"engine = 'kernel': only the linear model (nonlinear = False) with "
+                        f"backend = 'newmark' (got backend = {backend!r}, nonlinear = "
+                        f"{gs.nonlinear}); use engine = 'python'")
+    if engine == "auto":
+        return "kernel" if fits else "python"
+    return engine
 
 
 def _check_ramp(speed_from, speed_to, duration):

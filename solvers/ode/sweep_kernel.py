@@ -1,0 +1,434 @@
+"""Fused run-up kernel: the generalized-alpha step of :mod:`solvers.ode.newmark_kernels` for a
+*linear* periodic system under a linear speed ramp, with the phase, the coefficient lookup and
+the sampled outputs all in one compiled loop.
+
+The phase is ``tau(t) = omega_0 t + alpha t^2 / 2`` (:meth:`solvers.ode.Phase.linear_sweep`
+with ``t0 = tau0 = 0``); ``K(tau)`` and ``F(tau)`` are the trigonometric stacks of
+:func:`solvers.ode.compile_system` (``K = D_0 + U (sum_m w_{1+m} Kc_m) V^T`` or the dense stack
+``D``), exactly as the other integrators read them. For a linear system the step equation
+
+.. math::
+
+    [(1-\\alpha_m) M + (1-\\alpha_f)(\\beta h^2 K_{n+1} + \\gamma h C)] a_{n+1}
+      = -\\alpha_m M a_n - \\alpha_f R_n - (1-\\alpha_f)(C \\tilde v + K_{n+1} \\tilde x
+      - F_{n+1})
+
+(``x~, v~`` the predictors) is solved directly -- the limit to which the Newton iteration of
+:func:`~solvers.ode.newmark_kernels.newmark_advance` converges. With a low-rank periodic part the
+solve is the Sherman-Morrison-Woodbury update of the mean-stiffness factorisation (``O(n^2)``
+per step), otherwise a dense LU per step. The cosines and sines of the harmonics come from the
+angle-addition recurrence on ``(cos tau, sin tau)`` (relative error ``~ H eps``).
+
+The step grid is that of the newmark backend for a span ``[t0, t1]``: ``t0 + i h`` for
+``i <= floor((t1 - t0) / h)``, then one shorter step to ``t1``. The acceleration at ``t0`` is the
+consistent one (as the backend restarts). Outputs ``Y[p] = B x(t_out[p])`` come from the cubic
+Hermite interpolant of each step, as in the backend.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from solvers.ode.newmark_kernels import lu_factor, lu_solve
+from solvers.ode.rhs_kernels import any_bad, phase_weights, stack_vector
+
+#: Status codes of :func:`sweep_advance`.
+DONE, DIVERGED = 0, 3
+
+
+@njit(cache=True, fastmath=True)
+def sweep_tau(t, omega0, alpha):
+    """``tau(t) = omega0 t + alpha t^2 / 2``."""
+    return omega0 * t + 0.5 * alpha * t * t
+
+
+@njit(cache=True, fastmath=True)
+def trig_weights(tau, orders, max_order, cs, w):
+    """``w = [1, cos(h_0 tau), sin(h_0 tau), ...]`` by the angle-addition recurrence
+    (``cs`` scratch (2, max_order + 1))."""
+    c1 = np.cos(tau)
+    s1 = np.sin(tau)
+    cs[0, 0] = 1.0
+    cs[1, 0] = 0.0
+    for k in range(1, max_order + 1):
+        cs[0, k] = cs[0, k - 1] * c1 - cs[1, k - 1] * s1
+        cs[1, k] = cs[1, k - 1] * c1 + cs[0, k - 1] * s1
+    w[0] = 1.0
+    for k in range(orders.shape[0]):
+        w[1 + 2 * k] = cs[0, orders[k]]
+        w[2 + 2 * k] = cs[1, orders[k]]
+
+
+@njit(cache=True, fastmath=True)
+def _weights(tau, orders, use_rec, max_order, cs, w):
+    if use_rec:
+        trig_weights(tau, orders, max_order, cs, w)
+    else:
+        phase_weights(tau, orders, w)
+
+
+@njit(cache=True, fastmath=True)
+def _forcing(wf, Gf, Qf, g, F):
+    """``F = Gf (Qf wf)`` (the forcing stack ``F_stack^T = Gf Qf``)."""
+    for j in range(Qf.shape[0]):
+        s = 0.0
+        for m in range(Qf.shape[1]):
+            s += Qf[j, m] * wf[m]
+        g[j] = s
+    for i in range(F.shape[0]):
+        s = 0.0
+        for j in range(Gf.shape[1]):
+            s += Gf[i, j] * g[j]
+        F[i] = s
+
+
+@njit(cache=True, fastmath=True)
+def _core(wk, Kc, W):
+    """``W = sum_m wk[1+m] Kc[m]`` (the low-rank core of ``K(tau)``)."""
+    r, q = W.shape
+    for i in range(r):
+        for k in range(q):
+            W[i, k] = 0.0
+    for m in range(Kc.shape[0]):
+        wm = wk[1 + m]
+        for i in range(r):
+            for k in range(q):
+                W[i, k] += wm * Kc[m, i, k]
+
+
+@njit(cache=True, fastmath=True)
+def _force(wk, D, U, Kc, V, W, low, F, C, x, v, z, c, R):
+    """``R = C v + K(tau) x - F`` (``W`` the core at ``tau`` when ``low``)."""
+    n = x.shape[0]
+    if low:
+        for i in range(n):
+            s = -F[i]
+            for j in range(n):
+                s += D[0, i, j] * x[j] + C[i, j] * v[j]
+            R[i] = s
+        r, q = W.shape
+        for k in range(q):
+            s = 0.0
+            for j in range(n):
+                s += V[j, k] * x[j]
+            z[k] = s
+        for i in range(r):
+            s = 0.0
+            for k in range(q):
+                s += W[i, k] * z[k]
+            c[i] = s
+        for i in range(n):
+            s = 0.0
+            for k in range(r):
+                s += U[i, k] * c[k]
+            R[i] += s
+    else:
+        for i in range(n):
+            s = -F[i]
+            for j in range(n):
+                kij = 0.0
+                for m in range(D.shape[0]):
+                    kij += wk[m] * D[m, i, j]
+                s += kij * x[j] + C[i, j] * v[j]
+            R[i] = s
+
+
+@njit(cache=True, fastmath=True)
+def _prepare(M, C, D, U, V, cm, ck, cc, Ji, Z, P):
+    """Inverse ``Ji`` of the mean-stiffness step matrix ``cm M + ck D_0 + cc C``,
+    ``Z = Ji U``, ``P = V^T Z`` (for the Woodbury solve)."""
+    n = M.shape[0]
+    J0 = np.empty((n, n))
+    piv = np.zeros(n, dtype=np.int64)
+    for i in range(n):
+        for j in range(n):
+            J0[i, j] = cm * M[i, j] + ck * D[0, i, j] + cc * C[i, j]
+    lu_factor(J0, piv)
+    col = np.empty(n)
+    for k in range(n):
+        for i in range(n):
+            col[i] = 0.0
+        col[k] = 1.0
+        lu_solve(J0, piv, col)
+        for i in range(n):
+            Ji[i, k] = col[i]
+    for k in range(U.shape[1]):
+        for i in range(n):
+            s = 0.0
+            for j in range(n):
+                s += Ji[i, j] * U[j, k]
+            Z[i, k] = s
+    for a in range(V.shape[1]):
+        for b in range(U.shape[1]):
+            s = 0.0
+            for i in range(n):
+                s += V[i, a] * Z[i, b]
+            P[a, b] = s
+
+
+@njit(cache=True, fastmath=True)
+def _solve(rhs, y, wk, M, C, D, U, V, W, cm, ck, cc, Ji, Z, P, Jd, piv, low, s, t, G, gpiv):
+    """``y = J(tau)^-1 rhs`` (``J = cm M + ck K(tau) + cc C``): Woodbury update of ``Ji``
+    with the core ``W`` when ``low``, else a dense LU."""
+    n = rhs.shape[0]
+    if low:
+        for i in range(n):
+            acc = 0.0
+            for j in range(n):
+                acc += Ji[i, j] * rhs[j]
+            y[i] = acc
+        r, q = W.shape
+        for k in range(q):
+            acc = 0.0
+            for i in range(n):
+                acc += V[i, k] * y[i]
+            s[k] = acc
+        for i in range(r):
+            acc = 0.0
+            for k in range(q):
+                acc += W[i, k] * s[k]
+            t[i] = ck * acc
+            for b in range(r):
+                g = 1.0 if i == b else 0.0
+                for k in range(q):
+                    g += ck * W[i, k] * P[k, b]
+                G[i, b] = g
+        lu_factor(G, gpiv)
+        lu_solve(G, gpiv, t)
+        for i in range(n):
+            acc = 0.0
+            for b in range(r):
+                acc += Z[i, b] * t[b]
+            y[i] -= acc
+    else:
+        for i in range(n):
+            for j in range(n):
+                acc = cm * M[i, j] + cc * C[i, j]
+                for m in range(D.shape[0]):
+                    acc += ck * wk[m] * D[m, i, j]
+                Jd[i, j] = acc
+            y[i] = rhs[i]
+        lu_factor(Jd, piv)
+        lu_solve(Jd, piv, y)
+
+
+@njit(cache=True, fastmath=True)
+def sweep_advance(t0, t1, h, omega0, alpha, x, v, M, m_identity, C, k_orders, D, U, Kc, V,
+                  f_orders, Gf, Qf, params, t_out, Bout, Y, max_norm, info):
+    """Integrate the linear system from ``t0`` to ``t1`` under the ramp phase, updating
+    ``x, v`` in place; ``Y[p] = Bout x(t_out[p])`` for every ``t_out[p]`` in ``[t0, t1]``.
+
+    The forcing stack is given factorised, ``F_stack^T = Gf Qf``; ``m_identity``: ``M = I``.
+    The out-of-balance force of the new state follows from the step equation,
+    ``(1-alpha_f) R_{n+1} = -M ((1-alpha_m) a_{n+1} + alpha_m a_n) - alpha_f R_n`` (exact;
+    the recursion damps round-off by ``alpha_f / (1 - alpha_f) < 1``).
+    ``params = [alpha_m, alpha_f, beta, gamma]``. ``info`` receives ``[steps, time of the
+    failed step]``. Returns :data:`DONE` or :data:`DIVERGED` (non-finite state or
+    ``max |x| > max_norm``).
+    """
+    n = x.shape[0]
+    am, af, beta, gamma = params[0], params[1], params[2], params[3]
+    cm = 1.0 - am
+    H = k_orders.shape[0]
+    same = f_orders.shape[0] == H
+    if same:
+        for k in range(H):
+            if f_orders[k] != k_orders[k]:
+                same = False
+    max_order = 0
+    for k in range(H):
+        max_order = max(max_order, k_orders[k])
+    for k in range(f_orders.shape[0]):
+        max_order = max(max_order, f_orders[k])
+    use_rec = max_order <= 4 * (H + f_orders.shape[0]) + 8
+    cs = np.empty((2, max_order + 1))
+    wk = np.empty(1 + 2 * H)
+    wf = np.empty(1 + 2 * f_orders.shape[0])
+    low = Kc.shape[0] > 0
+    r = U.shape[1]
+    q = V.shape[1]
+    z = np.empty(q)
+    cvec = np.empty(r)
+    W = np.empty((r, q))
+    Ji = np.empty((n, n))
+    Z = np.empty((n, r))
+    P = np.empty((q, r))
+    Jd = np.empty((n, n))
+    piv = np.zeros(n, dtype=np.int64)
+    ssc = np.empty(q)
+    tsc = np.empty(r)
+    Gsc = np.empty((r, r))
+    gpiv = np.zeros(r, dtype=np.int64)
+    gf = np.empty(Qf.shape[0])
+    a = np.empty(n)
+    a1 = np.empty(n)
+    R = np.empty(n)
+    F = np.empty(n)
+    xp = np.empty(n)
+    vp = np.empty(n)
+    x1 = np.empty(n)
+    v1 = np.empty(n)
+    rhs = np.empty(n)
+    xo = np.empty(n)
+    n_out = t_out.shape[0]
+    n_y = Bout.shape[0]
+    # consistent start: M a = -(C v + K x - F)
+    tau = sweep_tau(t0, omega0, alpha)
+    _weights(tau, k_orders, use_rec, max_order, cs, wk)
+    if not same:
+        _weights(tau, f_orders, use_rec, max_order, cs, wf)
+    _forcing(wk if same else wf, Gf, Qf, gf, F)
+    if low:
+        _core(wk, Kc, W)
+    _force(wk, D, U, Kc, V, W, low, F, C, x, v, z, cvec, R)
+    Mlu = M.copy()
+    lu_factor(Mlu, piv)
+    for i in range(n):
+        a[i] = -R[i]
+    lu_solve(Mlu, piv, a)
+    p = 0
+    while p < n_out and t_out[p] <= t0:
+        for o in range(n_y):
+            s = 0.0
+            for j in range(n):
+                s += Bout[o, j] * x[j]
+            Y[p, o] = s
+        p += 1
+    n_grid = int(np.floor((t1 - t0) / h * (1 + 1e-12)))
+    t_last = t0 + n_grid * h
+    tail = t1 - t_last > 1e-9 * h
+    n_total = n_grid + (1 if tail else 0)
+    hh = h
+    if low:
+        _prepare(M, C, D, U, V, cm, (1.0 - af) * beta * hh * hh, (1.0 - af) * gamma * hh,
+                 Ji, Z, P)
+    for k in range(n_total):
+        if k < n_grid:
+            tn = t0 + k * h
+            t_next = t0 + (k + 1) * h
+        else:
+            tn = t_last
+            t_next = t1
+            hh = t1 - t_last
+            if low:
+                _prepare(M, C, D, U, V, cm, (1.0 - af) * beta * hh * hh,
+                         (1.0 - af) * gamma * hh, Ji, Z, P)
+        ck = (1.0 - af) * beta * hh * hh
+        cc = (1.0 - af) * gamma * hh
+        tau1 = sweep_tau(t_next, omega0, alpha)
+        _weights(tau1, k_orders, use_rec, max_order, cs, wk)
+        if not same:
+            _weights(tau1, f_orders, use_rec, max_order, cs, wf)
+        _forcing(wk if same else wf, Gf, Qf, gf, F)
+        if low:
+            _core(wk, Kc, W)
+        for i in range(n):
+            xp[i] = x[i] + hh * v[i] + hh * hh * (0.5 - beta) * a[i]
+            vp[i] = v[i] + hh * (1.0 - gamma) * a[i]
+        # rhs = -(am M a + af R + (1 - af) (C vp + K xp - F))
+        _force(wk, D, U, Kc, V, W, low, F, C, xp, vp, z, cvec, rhs)
+        for i in range(n):
+            s = (1.0 - af) * rhs[i] + af * R[i]
+            if m_identity:
+                s += am * a[i]
+            else:
+                for j in range(n):
+                    s += am * M[i, j] * a[j]
+            rhs[i] = -s
+        _solve(rhs, a1, wk, M, C, D, U, V, W, cm, ck, cc, Ji, Z, P, Jd, piv, low, ssc, tsc,
+               Gsc, gpiv)
+        for i in range(n):
+            x1[i] = xp[i] + beta * hh * hh * a1[i]
+            v1[i] = vp[i] + gamma * hh * a1[i]
+        if any_bad(x1, max_norm) or any_bad(v1, 1e300):
+            info[0] = k
+            info[1] = tn
+            return DIVERGED
+        last = k == n_total - 1
+        while p < n_out and t_out[p] <= t_next + (1e-9 * hh if last else 0.0):
+            s_ = (t_out[p] - tn) / hh
+            if s_ > 1.0:
+                s_ = 1.0
+            s2 = s_ * s_
+            s3 = s2 * s_
+            h00 = 2 * s3 - 3 * s2 + 1
+            h10 = s3 - 2 * s2 + s_
+            h01 = -2 * s3 + 3 * s2
+            h11 = s3 - s2
+            for i in range(n):
+                xo[i] = h00 * x[i] + h10 * hh * v[i] + h01 * x1[i] + h11 * hh * v1[i]
+            for o in range(n_y):
+                s = 0.0
+                for j in range(n):
+                    s += Bout[o, j] * xo[j]
+                Y[p, o] = s
+            p += 1
+        for i in range(n):
+            if m_identity:
+                s = cm * a1[i] + am * a[i]
+            else:
+                s = 0.0
+                for j in range(n):
+                    s += M[i, j] * (cm * a1[j] + am * a[j])
+            R[i] = -(s + af * R[i]) / (1.0 - af)
+        for i in range(n):
+            x[i] = x1[i]
+            v[i] = v1[i]
+            a[i] = a1[i]
+    info[0] = n_total
+    info[1] = t1
+    return DONE
+
+
+def forcing_factors(F_stack, tol: float = 1e-13):
+    """``(Gf, Qf)`` with ``F_stack^T = Gf Qf`` (truncated SVD: singular values below ``tol``
+    of the largest dropped, which is FFT round-off), or ``(F_stack^T, I)`` when that is not
+    cheaper."""
+    F = np.asarray(F_stack, dtype=float)
+    m, n = F.shape
+    if F.size == 0 or not np.any(F):
+        return np.zeros((n, 0)), np.zeros((0, m))
+    u, s, vt = np.linalg.svd(F.T, full_matrices=False)
+    k = int(np.sum(s > tol * s[0]))
+    if k * (m + n) < m * n:
+        return np.ascontiguousarray(u[:, :k] * s[:k]), np.ascontiguousarray(vt[:k])
+    return np.ascontiguousarray(F.T), np.eye(m)
+
+
+def sweep_integrate(model, omega0: float, alpha: float, t0: float, t1: float, x0, v0,
+                    h: float, t_out, outputs, rho_inf: float = 0.9, max_norm=None):
+    """Python entry of :func:`sweep_advance` for a :class:`~solvers.ode.CompiledSystem`
+    without springs: returns ``(x1, v1, Y, steps)`` with ``Y[p] = outputs @ x(t_out[p])``.
+
+    Raises :class:`~solvers.ode.IntegrationFailed` (time, step, why) if the state diverges."""
+    from solvers.ode.api import _displacement_scale
+    from solvers.ode.backend_newmark import coefficients
+    from solvers.ode.trajectory import IntegrationFailed
+    if model.n_springs or model.generic is not None:
+        raise ValueError("sweep_integrate: linear systems only (no springs, no generic force)")
+    x = np.array(x0, dtype=float)
+    v = np.array(v0, dtype=float)
+    t_out = np.ascontiguousarray(t_out, dtype=float)
+    B = np.ascontiguousarray(np.atleast_2d(outputs), dtype=float)
+    if max_norm is None:
+        scale = _displacement_scale(model, x, v, omega0 + alpha * t0, None)
+        max_norm = 1e6 * scale if scale > 0 else 1e300
+    Y = np.zeros((t_out.size, B.shape[0]))
+    info = np.zeros(2)
+    params = np.array(coefficients(rho_inf), dtype=float)
+    Gf, Qf = forcing_factors(model.F_stack)
+    M = np.ascontiguousarray(model.M, dtype=float)
+    status = sweep_advance(float(t0), float(t1), float(h), float(omega0), float(alpha), x, v,
+                           M, bool(np.array_equal(M, np.eye(M.shape[0]))), model.C,
+                           model.k_orders, model.D, model.U, model.Kc, model.V,
+                           model.f_orders, Gf, Qf, params, t_out, B, Y,
+                           min(float(max_norm), 1e300), info)
+    if status != DONE:
+        raise IntegrationFailed(
+            f"run-up kernel failed in the step from t = {info[1]:.9g} s (step h = {h:.3g} s): "
+            f"the state became non-finite or max |x| exceeded max_norm = {max_norm:.3g}: the "
+            "response grows without bound (unstable system: negative stiffness, parametric "
+            "instability). Try: check the system is stable, a smaller step.",
+            t=float(info[1]), step=float(h))
+    return x, v, Y, int(info[0])
