@@ -13,7 +13,8 @@
 #   4. gearsim itself: pip install -e '.[test]' -c .ci/constraints.txt (pyproject.toml has
 #      ranges; the constraints file pins the versions CI tests);
 #   5. scikits.odes==2.7.0 (SUNDIALS CVODE), built against the system SUNDIALS 6.x
-#      once and cached as a wheel under ~/.cache/gearsim/wheels.
+#      once and cached as a wheel under ~/.cache/gearsim/wheels;
+#   6. the numba cache warmed (scripts/warm_cache.py: every kernel compiled once).
 # SUNDIALS / scikits.odes are optional: if they cannot be installed the script prints
 # one warning line and goes on (gearsim falls back to SciPy), unless
 # GEARSIM_REQUIRE_SUNDIALS=1, in which case it fails.  See docs/install.md.
@@ -21,6 +22,7 @@
 # Environment knobs:
 #   GEARSIM_REQUIRE_SUNDIALS=1   fail if scikits.odes cannot be installed
 #   GEARSIM_SKIP_APT=1           never call apt-get (install system packages yourself)
+#   GEARSIM_SKIP_WARM=1          do not warm the numba cache (step 6)
 #   GEARSIM_WHEEL_CACHE=DIR      where the built scikits.odes wheel is kept
 #   GEARSIM_CONSTRAINTS=FILE     pip constraints for step 4 (default .ci/constraints.txt;
 #                                "none": only pyproject.toml's ranges)
@@ -243,6 +245,18 @@ else
 fi
 if [[ -n "$ODES_SKIP_REASON" ]]; then
     echo "WARNING: scikits.odes (SUNDIALS CVODE) not installed: $ODES_SKIP_REASON; gearsim will use its SciPy ODE backend (GEARSIM_REQUIRE_SUNDIALS=1 makes this an error)" >&2
+fi
+
+# ------------------------------------------------------------------- numba cache
+# Compile every numba kernel once (scripts/warm_cache.py: the demo's report, DTE with each
+# backend, run-ups), so that no later command pays the compilation; a stamp makes a second
+# run a no-op. GEARSIM_SKIP_WARM=1 skips it.
+if [[ "${GEARSIM_SKIP_WARM:-0}" == "1" ]]; then
+    step_done "numba cache: skipped (GEARSIM_SKIP_WARM=1)"
+else
+    warm_msg="$(MPLBACKEND=Agg "$VPY" "$ROOT/scripts/warm_cache.py" --quiet | tail -n 1)" ||
+        warm_msg="numba cache: scripts/warm_cache.py failed (kernels compile on first use)"
+    step_done "$warm_msg"
 fi
 
 T_STEP=$T_START
