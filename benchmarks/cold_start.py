@@ -4,7 +4,8 @@
 For each command a fresh Python process imports gearsim, runs the command once (``first``) and
 again in the same process (``second``: no compilation, no first-call caches); ``first -
 second`` is what the first call pays on top of the work (numba compilation or cache loading,
-lazy imports). Two cache states, each a private ``NUMBA_CACHE_DIR``:
+lazy imports); wall and CPU time of the process (CPU time is the figure to read on a shared,
+loaded machine). Two cache states, each a private ``NUMBA_CACHE_DIR``:
 
 * ``cold``: an empty cache (a fresh clone without the warm-up);
 * ``after_setup``: the cache that ``scripts/warm_cache.py --force`` wrote (its time reported).
@@ -56,9 +57,12 @@ COMMANDS = {
 RUN = """
 def call():
 {body}
-t = time.perf_counter(); call(); first = time.perf_counter() - t
-t = time.perf_counter(); call(); second = time.perf_counter() - t
-print("RESULT " + json.dumps({{"import_s": t_imp, "first_s": first, "second_s": second}}))
+t, c = time.perf_counter(), time.process_time(); call()
+first, first_cpu = time.perf_counter() - t, time.process_time() - c
+t, c = time.perf_counter(), time.process_time(); call()
+second, second_cpu = time.perf_counter() - t, time.process_time() - c
+print("RESULT " + json.dumps({{"import_s": t_imp, "first_s": first, "second_s": second,
+                               "first_cpu_s": first_cpu, "second_cpu_s": second_cpu}}))
 """
 
 
@@ -77,6 +81,7 @@ def run_command(name, cache_dir):
     d = json.loads(line[-1][7:])
     d["process_wall_s"] = wall
     d["first_call_overhead_s"] = d["first_s"] - d["second_s"]
+    d["first_call_overhead_cpu_s"] = d["first_cpu_s"] - d["second_cpu_s"]
     return d
 
 
@@ -111,6 +116,8 @@ def main(argv=None):
     after = [d["after_setup"] for d in res["commands"].values() if "first_s" in d["after_setup"]]
     res["max_first_call_overhead_after_setup_s"] = max(
         (d["first_call_overhead_s"] for d in after), default=None)
+    res["max_first_call_overhead_after_setup_cpu_s"] = max(
+        (d["first_call_overhead_cpu_s"] for d in after), default=None)
     if "demo" in res["commands"] and "first_s" in res["commands"]["demo"]["after_setup"]:
         res["demo_first_after_setup_s"] = res["commands"]["demo"]["after_setup"]["first_s"]
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)

@@ -218,12 +218,20 @@ def bare_loop(n_steps, h, omega0, alpha, x, v, a, M, C, k_orders, D, U, Kc, V, F
     return x
 
 
-def best_of(fn, repeats):
+CPU = {}
+
+
+def best_of(fn, repeats, key=None):
+    """Best wall time of ``repeats`` calls (the CPU time of that call in ``CPU[key]``)."""
     best, out = np.inf, None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        best = min(best, time.perf_counter() - t0)
+        wall = time.perf_counter() - t0
+        if wall < best:
+            best = wall
+            if key is not None:
+                CPU[key] = time.process_time() - c0
     return best, out
 
 
@@ -251,9 +259,9 @@ def main(argv=None):
            "damping": args.damping, "engines": {}, "bare": {}}
     results = {}
     for eng in ("kernel",) + (() if args.skip_python else ("python",)):
-        wall, r = best_of(lambda: model.runup(*args_r, engine=eng, **kw), args.repeats)
+        wall, r = best_of(lambda: model.runup(*args_r, engine=eng, **kw), args.repeats, eng)
         results[eng] = r
-        res["engines"][eng] = {"wall_s": wall, "blocks": int(r.speed.size)}
+        res["engines"][eng] = {"wall_s": wall, "cpu_s": CPU[eng], "blocks": int(r.speed.size)}
     # the same system and step as the run-up
     from gearsim.assembly.reduction import gear_system
     m2 = model.with_damping(args.damping)
@@ -272,9 +280,10 @@ def main(argv=None):
     B = np.atleast_2d(cs.system.outputs[f"dte:{gs.meshes[0]}"])
     sweep_integrate(cs, om0, alpha, 0.0, 1e-4, x0, np.zeros(cs.n), h, t_out[:1], B)
     t_k, _ = best_of(lambda: sweep_integrate(cs, om0, alpha, 0.0, args.duration, x0,
-                                             np.zeros(cs.n), h, t_out, B), args.repeats)
+                                             np.zeros(cs.n), h, t_out, B), args.repeats, "k")
     res["engines"]["kernel"]["integration_only_s"] = t_k
     res["engines"]["kernel"]["us_per_step"] = 1e6 * t_k / n_steps
+    res["engines"]["kernel"]["us_per_step_cpu"] = 1e6 * CPU["k"] / n_steps
     from solvers.ode.sweep_kernel import forcing_factors
     Gf, Qf = forcing_factors(cs.F_stack)
     assert np.array_equal(cs.M, np.eye(cs.n))
@@ -285,8 +294,9 @@ def main(argv=None):
                              cs.F_stack, Gf, Qf, params, dense)
         bare_loop(10, h, om0, alpha, x0.copy(), np.zeros(cs.n), np.zeros(cs.n), cs.M, cs.C,
                   cs.k_orders, cs.D, cs.U, cs.Kc, cs.V, cs.F_stack, Gf, Qf, params, dense)
-        t_b, _ = best_of(go, args.repeats)
-        res["bare"][name] = {"wall_s": t_b, "us_per_step": 1e6 * t_b / n_steps}
+        t_b, _ = best_of(go, args.repeats, name)
+        res["bare"][name] = {"wall_s": t_b, "us_per_step": 1e6 * t_b / n_steps,
+                             "us_per_step_cpu": 1e6 * CPU[name] / n_steps}
     for eng, d in res["engines"].items():
         d["us_per_step_whole_runup"] = 1e6 * d["wall_s"] / n_steps
     k = res["engines"]["kernel"]
@@ -296,6 +306,8 @@ def main(argv=None):
     res["ratios"] = {
         "kernel_integration_over_bare_woodbury": k["us_per_step"]
         / res["bare"]["bare_woodbury"]["us_per_step"],
+        "kernel_integration_over_bare_woodbury_cpu": k["us_per_step_cpu"]
+        / res["bare"]["bare_woodbury"]["us_per_step_cpu"],
         "kernel_integration_over_bare_dense_lu": k["us_per_step"]
         / res["bare"]["bare_dense_lu"]["us_per_step"],
         "kernel_whole_runup_over_bare_woodbury": k["wall_s"]
@@ -303,10 +315,14 @@ def main(argv=None):
     if "python" in results:
         res["ratios"]["python_over_kernel_whole_runup"] = \
             res["engines"]["python"]["wall_s"] / k["wall_s"]
+        res["ratios"]["python_over_kernel_whole_runup_cpu"] = \
+            res["engines"]["python"]["cpu_s"] / k["cpu_s"]
         a = results["kernel"].amplitude(gs.meshes[0], 1)
         b = results["python"].amplitude(gs.meshes[0], 1)
         res["order1_track_max_rel_difference"] = float(np.max(np.abs(a - b)) / np.max(b))
-    res["machine"] = {"platform": platform.platform(), "processor": platform.processor(),
+    res["machine"] = {"note": "wall and CPU (process) time; on a shared, loaded machine read "
+                              "the CPU figures",
+                      "platform": platform.platform(), "processor": platform.processor(),
                       "cpu_count": os.cpu_count(), "python": platform.python_version(),
                       "load_average_1min": os.getloadavg()[0]}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
