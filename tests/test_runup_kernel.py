@@ -53,13 +53,13 @@ def test_kernel_equals_the_integrate_path_to_a_hundredth_of_the_step_error(model
     assert np.max(np.abs(_tracks(coarse) - _tracks(py))) > 10 * tol
 
 
-def test_kernel_start_by_shooting_agrees_with_the_transient_start(model):
-    """start="steady": the kernel starts on the periodic orbit by shooting (order-8
-    Gauss-Legendre, the continuous orbit), the python path on the newmark orbit after
-    integrating until the section repeats (tol 1e-7); the two starts differ by the newmark
-    discretisation error, so the first block agrees to the step's error ``(2 pi / 64)^2`` of
-    the peak, and once that start-up difference has decayed (from the third block of 4 mesh
-    periods on) to a hundredth of it, as from the same start."""
+def test_kernel_periodic_start_agrees_with_the_transient_start(model):
+    """start="steady": the kernel starts on the periodic orbit of the discrete step (one
+    linear solve with the period map, sweep_periodic_orbit), the python path after integrating
+    until the section repeats (tol 1e-7, so its start is off by up to ~1e-7 / (1 - |mu|)
+    relative); the first block agrees to the step's error ``(2 pi / 64)^2`` of the peak, and
+    from the third block of 4 mesh periods on, once that start-up difference has decayed, to a
+    hundredth of it, as from the same start."""
     kw = dict(backend="newmark", steps_per_period=64, chunks=2, progress=False)
     ker = model.runup(*ARGS, engine="kernel", **kw)
     py = model.runup(*ARGS, engine="python", **kw)

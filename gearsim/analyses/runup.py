@@ -535,13 +535,13 @@ def runup_system(gs: GearSystem, speed_from: float, speed_to: float, duration: f
         if x is None:
             if start == "steady" and engine == "kernel":
                 from solvers.errors import SolverError
-                from solvers.shooting import periodic_orbit
+                from solvers.ode.sweep_kernel import sweep_periodic_orbit
                 try:
-                    orb = periodic_orbit(cs, method="linear", samples=S)
+                    x, v = sweep_periodic_orbit(cs, ph.omega0, opts["step"])
                 except SolverError as exc:
                     raise DTEFailed(f"{where}: no steady state at the start speed: {exc}") \
                         from None
-                x, v, modes = orb.x[0], orb.v[0], np.zeros(0, np.int64)
+                modes = np.zeros(0, np.int64)
             elif start == "steady":
                 try:
                     ss = steady_state(cs, backend=backend, tol=1e-7, max_periods=2000,
@@ -697,8 +697,10 @@ def runup(model, speed_from, speed_to, duration, torque=None, *, damping=None,
     engine : {"auto", "kernel", "python"}
         ``"kernel"``: each chunk in one compiled loop (:mod:`solvers.ode.sweep_kernel`: ramp
         phase, trigonometric ``K``/``F``, the generalized-alpha step solved directly, the
-        order-tracking samples) with the start from shooting (:func:`solvers.shooting.
-        periodic_orbit`); the linear model with newmark only. ``"python"``: chunks through
+        order-tracking samples), starting on the periodic orbit of the same discrete step
+        (one linear solve with the period map's matrix,
+        :func:`solvers.ode.sweep_kernel.sweep_periodic_orbit`); the linear model with newmark
+        only. ``"python"``: chunks through
         :func:`solvers.ode.integrate` (every backend, contact events; the start by
         integrating until steady). ``"auto"``: the kernel where it applies.
 

@@ -396,6 +396,22 @@ def forcing_factors(F_stack, tol: float = 1e-13):
     return np.ascontiguousarray(F.T), np.eye(m)
 
 
+_PREPARED = {}
+
+
+def _prepared(model):
+    """``(Gf, Qf, M, M is I, static state)`` of a model, computed once per model."""
+    key = id(model)
+    got = _PREPARED.get(key)
+    if got is None or got[0] is not model:
+        M = np.ascontiguousarray(model.M, dtype=float)
+        got = (model, *forcing_factors(model.F_stack), M,
+               bool(np.array_equal(M, np.eye(M.shape[0]))), model.static_state())
+        _PREPARED.clear()
+        _PREPARED[key] = got
+    return got[1:]
+
+
 def sweep_integrate(model, omega0: float, alpha: float, t0: float, t1: float, x0, v0,
                     h: float, t_out, outputs, rho_inf: float = 0.9, max_norm=None):
     """Python entry of :func:`sweep_advance` for a :class:`~solvers.ode.CompiledSystem`
@@ -407,20 +423,19 @@ def sweep_integrate(model, omega0: float, alpha: float, t0: float, t1: float, x0
     from solvers.ode.trajectory import IntegrationFailed
     if model.n_springs or model.generic is not None:
         raise ValueError("sweep_integrate: linear systems only (no springs, no generic force)")
+    Gf, Qf, M, m_identity, static = _prepared(model)
     x = np.array(x0, dtype=float)
     v = np.array(v0, dtype=float)
     t_out = np.ascontiguousarray(t_out, dtype=float)
     B = np.ascontiguousarray(np.atleast_2d(outputs), dtype=float)
     if max_norm is None:
-        scale = _displacement_scale(model, x, v, omega0 + alpha * t0, None)
+        scale = _displacement_scale(model, x, v, omega0 + alpha * t0, static)
         max_norm = 1e6 * scale if scale > 0 else 1e300
     Y = np.zeros((t_out.size, B.shape[0]))
     info = np.zeros(2)
     params = np.array(coefficients(rho_inf), dtype=float)
-    Gf, Qf = forcing_factors(model.F_stack)
-    M = np.ascontiguousarray(model.M, dtype=float)
     status = sweep_advance(float(t0), float(t1), float(h), float(omega0), float(alpha), x, v,
-                           M, bool(np.array_equal(M, np.eye(M.shape[0]))), model.C,
+                           M, m_identity, model.C,
                            model.k_orders, model.D, model.U, model.Kc, model.V,
                            model.f_orders, Gf, Qf, params, t_out, B, Y,
                            min(float(max_norm), 1e300), info)
@@ -432,3 +447,36 @@ def sweep_integrate(model, omega0: float, alpha: float, t0: float, t1: float, x0
             "instability). Try: check the system is stable, a smaller step.",
             t=float(info[1]), step=float(h))
     return x, v, Y, int(info[0])
+
+
+def sweep_periodic_orbit(model, omega: float, h: float, rho_inf: float = 0.9):
+    """Periodic state ``(x0, v0)`` at ``t = 0`` of the generalized-alpha map of
+    :func:`sweep_integrate` over one period ``2 pi / omega`` at the steady speed ``omega``
+    (``alpha = 0``): the map is affine, ``y(T) = Phi y0 + p``, so ``y0 = (I - Phi)^-1 p`` from
+    ``2 n + 1`` runs of one period (the discrete orbit of the same step, on the same grid).
+
+    Raises :class:`~solvers.errors.SolverError` if ``I - Phi`` is singular (a multiplier 1)."""
+    from solvers.errors import SolverError
+    n = model.n
+    T = 2.0 * np.pi / omega
+    none = np.zeros(0)
+    B = np.zeros((0, n))
+
+    def period(y):
+        x1, v1, _, _ = sweep_integrate(model, omega, 0.0, 0.0, T, y[:n], y[n:], h, none, B,
+                                       rho_inf, max_norm=1e300)
+        return np.concatenate([x1, v1])
+
+    p = period(np.zeros(2 * n))
+    Phi = np.empty((2 * n, 2 * n))
+    for i in range(2 * n):
+        e = np.zeros(2 * n)
+        e[i] = 1.0
+        Phi[:, i] = period(e) - p
+    A = np.eye(2 * n) - Phi
+    if not np.all(np.isfinite(A)) or np.linalg.cond(A) > 1e12:
+        mu = np.linalg.eigvals(Phi)
+        raise SolverError(f"no periodic orbit at omega = {omega:.6g} rad/s: I - Phi is "
+                          f"singular (multiplier {mu[np.argmin(np.abs(mu - 1))]:.6g})")
+    y0 = np.linalg.solve(A, p)
+    return y0[:n], y0[n:]
