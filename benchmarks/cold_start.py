@@ -4,7 +4,9 @@
 For each command a fresh Python process imports gearsim, runs the command once (``first``) and
 again in the same process (``second``: no compilation, no first-call caches); ``first -
 second`` is what the first call pays on top of the work (numba compilation or cache loading,
-lazy imports); wall and CPU time of the process (CPU time is the figure to read on a shared,
+lazy imports, work cached in the process); ``numba_compile_or_load`` is the time inside numba's
+dispatcher during the first call (compiling, or loading from the cache and numba's one-off
+code-generator start-up); wall and CPU time of the process (CPU time is the figure to read on a shared,
 loaded machine). Two cache states, each a private ``NUMBA_CACHE_DIR``:
 
 * ``cold``: an empty cache (a fresh clone without the warm-up);
@@ -36,6 +38,20 @@ CASE = str(ROOT / "cases" / "spur_pair_involute.toml")
 
 SETUP = f"""
 import time, json, os, tempfile, contextlib, io
+from numba.core import dispatcher as _d
+NUMBA = [0.0, 0.0, 0]
+_orig = _d.Dispatcher.compile
+def _timed(self, sig):
+    NUMBA[2] += 1
+    t, c = time.perf_counter(), time.process_time()
+    try:
+        return _orig(self, sig)
+    finally:
+        NUMBA[2] -= 1
+        if NUMBA[2] == 0:
+            NUMBA[0] += time.perf_counter() - t
+            NUMBA[1] += time.process_time() - c
+_d.Dispatcher.compile = _timed
 t_imp = time.perf_counter()
 import gearsim
 t_imp = time.perf_counter() - t_imp
@@ -59,10 +75,13 @@ def call():
 {body}
 t, c = time.perf_counter(), time.process_time(); call()
 first, first_cpu = time.perf_counter() - t, time.process_time() - c
+numba_s, numba_cpu = NUMBA[0], NUMBA[1]
 t, c = time.perf_counter(), time.process_time(); call()
 second, second_cpu = time.perf_counter() - t, time.process_time() - c
 print("RESULT " + json.dumps({{"import_s": t_imp, "first_s": first, "second_s": second,
-                               "first_cpu_s": first_cpu, "second_cpu_s": second_cpu}}))
+                               "first_cpu_s": first_cpu, "second_cpu_s": second_cpu,
+                               "numba_compile_or_load_s": numba_s,
+                               "numba_compile_or_load_cpu_s": numba_cpu}}))
 """
 
 
@@ -118,6 +137,10 @@ def main(argv=None):
         (d["first_call_overhead_s"] for d in after), default=None)
     res["max_first_call_overhead_after_setup_cpu_s"] = max(
         (d["first_call_overhead_cpu_s"] for d in after), default=None)
+    res["max_numba_compile_or_load_after_setup_s"] = max(
+        (d["numba_compile_or_load_s"] for d in after), default=None)
+    res["max_numba_compile_or_load_after_setup_cpu_s"] = max(
+        (d["numba_compile_or_load_cpu_s"] for d in after), default=None)
     if "demo" in res["commands"] and "first_s" in res["commands"]["demo"]["after_setup"]:
         res["demo_first_after_setup_s"] = res["commands"]["demo"]["after_setup"]["first_s"]
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
