@@ -336,3 +336,43 @@ def test_shooting_agrees_with_transient_and_harmonic_balance():
     amp = shoot.order_amplitudes("mesh1", 10)
     assert np.abs(amp - amp_hb).max() <= 1e-6 * amp[0]
     assert np.abs(trans.order_amplitudes("mesh1", 10) - amp_hb).max() <= 1e-6 * amp[0]
+
+
+# ----------------------------------------------------------------------------- resolution
+def _stiff_pair():
+    from test_speed_sweep import stiff_pair_text
+    return gearsim.load(stiff_pair_text())
+
+
+def test_default_samples_follow_the_dominant_mode_and_the_stiffness_steps():
+    """Stiff-shaft 25/40 spur pair (tests/test_speed_sweep.py; DTE dominated by the 6.7 kHz mesh
+    mode, stepwise single/double pair stiffness), 60 N m, LTV. The rule of
+    gearsim.analyses.dte.resolution: 1024 samples per mesh cycle at 600 rpm (mesh order 26.9 of
+    the mode: pi 26.9 / 0.1 = 845 -> 1024; at 32 the peak-to-peak was 4.33 um against 5.55 um
+    at 2048, measured 5.57 um at 1024), 256 at 3000 rpm; a smaller given value warns, and the
+    chosen value and its reason are recorded."""
+    from gearsim.analyses.dte import ResolutionWarning, resolution
+    from gearsim.assembly.reduction import gear_system
+    m = _stiff_pair()
+    for rpm, n in ((600, 1024), (3000, 256)):
+        got, why = resolution(gear_system(m.lti, rpm / RPM, 60.0, samples=32))
+        assert got == n and "stepwise" in why and "6718 Hz" in why
+    with pytest.warns(ResolutionWarning, match="samples = 32 under-resolves"):
+        r = m.dte("3000 rpm", "60 N*m", samples=32, progress=False)
+    assert "below the 256" in r.settings["samples_reason"]
+
+
+def test_default_samples_within_one_percent_of_converged_peak_to_peak():
+    """Same pair at 3000 rpm, 60 N m: the default (256 samples) against 1024 samples
+    (converged: measured 8.7887 um at 256 and 8.7934 um at 1024, 0.05 %) within 1 % in peak-to-peak, and the
+    resolution check (twice the samples) recorded and below 1 %; 32 samples were 4.5 % off
+    (9.185 um)."""
+    m = _stiff_pair()
+    d = m.dte("3000 rpm", "60 N*m", progress=False, check_resolution=True)
+    assert d.settings["samples"] == 256 and d.settings["samples_reason"].startswith("chosen")
+    fine = m.dte("3000 rpm", "60 N*m", samples=1024, progress=False)
+    p, q = (x.mesh_summary("mesh1")["dte_peak_to_peak"] for x in (d, fine))
+    assert abs(p - q) <= 0.01 * q
+    rc = d.settings["resolution_check"]
+    assert rc["samples_fine"] == 512 and rc["peak_to_peak_change"] <= 0.01
+    assert d.summary()["samples"] == 256

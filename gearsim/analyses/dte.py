@@ -176,7 +176,8 @@ class DTEResult(Result):
         out = {"case": self.case_name, "speed_rad_s": float(self.speed),
                "torque_N_m": float(self.torque), "backend": self.backend,
                "nonlinear": bool(self.nonlinear), "n_periods": int(self.n_periods),
-               "method": self.method,
+               "method": self.method, "samples": self.settings.get("samples"),
+               "samples_reason": self.settings.get("samples_reason"),
                "max_multiplier": (self.max_multiplier if np.size(self.floquet_multipliers)
                                   else None)}
         units = {"dte_mean": "m", "dte_rms": "m", "dte_peak_to_peak": "m",
@@ -423,21 +424,95 @@ def _backend_options(backend, options, steps_per_period, n=0):
     return opts
 
 
+#: Samples per period of the fastest DTE-active mode (the default ``samples`` resolves it).
+SAMPLES_PER_MODE_PERIOD = 8
+#: A stepwise stiffness (single/double pair switching) is sampled with each jump up to half a
+#: cell off; the ringing it starts in the dominant DTE mode (mesh order ``k_d``) is then off in
+#: phase by up to ``pi k_d / samples``: at most ``STEP_PHASE`` [rad] by default.
+STEP_PHASE = 0.1
+#: A mode is DTE-active when its static DTE compliance is at least this share of the total.
+DTE_ACTIVE = 0.01
+#: Default ``samples`` are powers of two within these bounds.
+SAMPLES_MIN, SAMPLES_MAX = 32, 4096
+
+
+class ResolutionWarning(UserWarning):
+    """``samples`` below what the retained modes and the stiffness curve need."""
+
+
+def resolution(gs: GearSystem) -> tuple[int, str]:
+    """Samples of ``K``, ``F`` per cycle of the fastest mesh that resolve a reduced system.
+
+    Two needs, the larger wins (rounded up to a power of two in
+    ``[SAMPLES_MIN, SAMPLES_MAX]``); modes weigh by their static DTE compliance
+    ``|c_r|^2 / omega_r^2`` (``c_r`` the DTE row of mode ``r``, all meshes):
+
+    * every DTE-active mode (compliance at least ``DTE_ACTIVE`` of the total) at mesh order
+      ``k_r = f_r / f_mesh`` gets ``SAMPLES_PER_MODE_PERIOD`` samples per period
+      (``8 k_r``): the stiffness and force harmonics that drive it are in the trigonometric
+      interpolant (``samples / 2`` orders) with their first aliases beyond ``7 k_r``;
+    * a stepwise mesh stiffness (a jump between neighbouring samples of more than half its
+      range: the single/double pair switching of eq. 17) has each jump up to half a cell off,
+      which dephases the ringing of the dominant DTE mode by ``pi k_d / samples``:
+      ``samples >= pi k_d / STEP_PHASE``.
+
+    Measured on the stiff-shaft 25/40 spur pair (mesh mode 6.7 kHz, 60 N m, 600 rpm, LTV): the
+    peak-to-peak at 32 / 128 / 256 / 384 / 512 / 1024 samples is 4.33 / 5.71 / 5.67 / 5.57 /
+    5.64 / 5.57 um against 5.55 um at 2048 -- not monotone below ``pi k_d / 0.1`` (midpoint
+    samples of a step); this rule gives 1024 there (0.4 % from 2048).
+
+    Returns
+    -------
+    (samples, reason) : (int, str)
+    """
+    s = gs.system
+    N = max(gs.mesh_harmonics.values()) if gs.mesh_harmonics else 1
+    f_mesh = N / s.period
+    f = np.asarray(gs.frequencies_hz, float)
+    w = 2 * np.pi * f
+    comp = np.zeros(w.size)
+    for m in gs.meshes:
+        c = np.asarray(s.outputs[f"dte:{m}"])[0]
+        comp += np.where(w > 0, c ** 2 / np.where(w > 0, w, 1) ** 2, 0.0)
+    if not comp.sum() > 0:
+        return SAMPLES_MIN, f"no DTE-active elastic mode: the minimum {SAMPLES_MIN}"
+    active = np.flatnonzero(comp >= DTE_ACTIVE * comp.sum())
+    r = int(active[np.argmax(f[active])])
+    d = int(np.argmax(comp))
+    k_r, k_d = f[r] / f_mesh, f[d] / f_mesh
+    need = SAMPLES_PER_MODE_PERIOD * k_r
+    why = (f"the fastest DTE-active mode ({f[r]:.4g} Hz, mesh order {k_r:.3g}) with "
+           f"{SAMPLES_PER_MODE_PERIOD} samples per period")
+    K = s.K_samples
+    rng = np.ptp(K, axis=0).max()
+    if K.shape[0] > 1 and rng > 0:
+        jump = np.abs(np.diff(K, axis=0, append=K[:1])).max(axis=(1, 2)).max() / rng
+        if jump > 0.5 and math.pi * k_d / STEP_PHASE > need:
+            need = math.pi * k_d / STEP_PHASE
+            why = (f"a stepwise mesh stiffness: its jumps placed to {STEP_PHASE} rad of the "
+                   f"ringing of the dominant DTE mode ({f[d]:.4g} Hz, mesh order {k_d:.3g})")
+    n = int(min(max(SAMPLES_MIN, 2 ** math.ceil(math.log2(max(need, 1.0)))), SAMPLES_MAX))
+    if n < need:
+        why += f", capped at {SAMPLES_MAX}"
+    return n, why
+
+
 def check_model_options(samples, rtol) -> None:
     """The options shared by :func:`dte` and the run-up: ``samples`` (of ``K``, ``F`` per
     fastest mesh cycle) and ``rtol`` (adaptive integrators)."""
-    if not (isinstance(samples, (int, np.integer)) and samples >= 4):
-        raise CaseError(f"samples = {samples!r}: an integer >= 4")
+    if samples is not None and not (isinstance(samples, (int, np.integer)) and samples >= 4):
+        raise CaseError(f"samples = {samples!r}: an integer >= 4 (or None: chosen)")
     if not (isinstance(rtol, (int, float)) and math.isfinite(rtol) and 1e-14 <= rtol < 1e-2):
         raise CaseError(f"rtol = {rtol!r}: must be in [1e-14, 1e-2)")
 
 
 def dte(model, speed=None, torque=None, *, damping=None, nonlinear: bool = False,
         rotation_terms: bool = False, backend: str = "auto", max_frequency=None,
-        samples: int = 32, harmonics: int = 10, tol: float | None = None,
+        samples: int | None = None, harmonics: int = 10, tol: float | None = None,
         max_periods: int = 2000, rtol: float = 1e-8, max_step=None,
         steps_per_period: int | None = None, output_samples: int | None = None,
-        options: dict | None = None, method: str = "auto", progress=None) -> DTEResult:
+        options: dict | None = None, method: str = "auto", progress=None,
+        check_resolution: bool = False) -> DTEResult:
     """Steady-state DTE, mesh and bearing forces at one speed and torque (Vinayak & Singh
     1998, §3.3: the LTV / NLTV model of eqs. 12, 17, 23, 35 on its elastic modes, integrated to
     its periodic steady state).
@@ -462,8 +537,15 @@ def dte(model, speed=None, torque=None, *, damping=None, nonlinear: bool = False
     max_frequency : str, pint.Quantity or float, optional
         Keep only the modes below this frequency (a float is Hz; faster, see
         :mod:`gearsim.assembly.reduction`).
-    samples : int
-        Samples of ``K``, ``F`` per cycle of the fastest mesh.
+    samples : int, optional
+        Samples of ``K``, ``F`` per cycle of the fastest mesh. Default: chosen by
+        :func:`resolution` from the fastest DTE-active retained mode and the stiffness curve's
+        steps (the value and the reason are in ``settings["samples"]``,
+        ``settings["samples_reason"]``); a given value below that choice warns
+        (:class:`ResolutionWarning`).
+    check_resolution : bool
+        Also solve at twice the samples and record the relative change of the DTE
+        peak-to-peak (``settings["resolution_check"]``); above 1 % it warns.
     harmonics : int
         Mesh orders kept in the spectrum (``order_amplitude``).
     tol : float, optional
@@ -515,20 +597,54 @@ def dte(model, speed=None, torque=None, *, damping=None, nonlinear: bool = False
                       tol=tol, max_periods=max_periods, rtol=rtol, max_step=max_step,
                       steps_per_period=steps_per_period, output_samples=output_samples,
                       options=options, method=method, progress=progress,
-                      case_text=model.text)
+                      case_text=model.text, check_resolution=check_resolution)
 
 
 def dte_of_lti(lti, speed: float | None, torque: float | None, *, nonlinear: bool = False,
-               rotation_terms: bool = False, max_frequency=None, samples: int = 32,
-               rtol: float = 1e-8, case_text: str = "", **solver) -> DTEResult:
+               rotation_terms: bool = False, max_frequency=None, samples: int | None = None,
+               rtol: float = 1e-8, case_text: str = "", check_resolution: bool = False,
+               **solver) -> DTEResult:
     """:func:`dte` on an assembled :class:`~gearsim.assembly.lti.LTIModel` (its case's
     damping as it is; speed, torque in SI): builds the reduced system
-    (:func:`gearsim.assembly.reduction.gear_system`) and solves it (:func:`solve_dte`)."""
+    (:func:`gearsim.assembly.reduction.gear_system`) at the resolution of :func:`resolution`
+    (or the given ``samples``, warned when below it) and solves it (:func:`solve_dte`)."""
+    import warnings
     check_model_options(samples, rtol)
     max_frequency = as_si(max_frequency, "frequency", "max_frequency", positive=True)
-    gs = gear_system(lti, speed, torque, nonlinear=nonlinear, rotation_terms=rotation_terms,
-                     samples=samples, max_frequency=max_frequency)
-    return solve_dte(gs, rtol=rtol, case_text=case_text, **solver)
+
+    def build(n):
+        return gear_system(lti, speed, torque, nonlinear=nonlinear,
+                           rotation_terms=rotation_terms, samples=n,
+                           max_frequency=max_frequency)
+
+    gs = build(SAMPLES_MIN if samples is None else samples)
+    need, why = resolution(gs)
+    if samples is None:
+        if need != SAMPLES_MIN:
+            gs = build(need)
+        samples, reason = need, f"chosen: {why}"
+    elif samples < need:
+        reason = f"given; below the {need} that {why} needs"
+        warnings.warn(f"samples = {samples} under-resolves the model at "
+                      f"{gs.speed * RPM:.6g} rpm: {need} needed for {why}",
+                      ResolutionWarning, stacklevel=3)
+    else:
+        reason = f"given (>= the {need} that {why} needs)"
+    res = solve_dte(gs, rtol=rtol, case_text=case_text, **solver)
+    res.settings["samples_reason"] = reason
+    if check_resolution:
+        fine = solve_dte(build(2 * samples), rtol=rtol, **{**solver, "progress": False})
+        change = max(abs(res.mesh_summary(m)["dte_peak_to_peak"]
+                         - fine.mesh_summary(m)["dte_peak_to_peak"])
+                     / max(abs(fine.mesh_summary(m)["dte_peak_to_peak"]), 1e-300)
+                     for m in res.meshes)
+        res.settings["resolution_check"] = {"samples_fine": 2 * samples,
+                                            "peak_to_peak_change": float(change)}
+        if change > 0.01:
+            warnings.warn(f"samples = {samples}: the DTE peak-to-peak changes by "
+                          f"{100 * change:.3g} % at {2 * samples} samples; raise samples",
+                          ResolutionWarning, stacklevel=3)
+    return res
 
 
 def solve_dte(gs: GearSystem, *, backend: str = "auto", harmonics: int = 10,

@@ -44,8 +44,9 @@ def add_model_options(p, backends=("auto", "cvode", "scipy", "newmark"), default
                         "modal_ratio (e.g. 0.05)")
     p.add_argument("--max-frequency", default=None, metavar="F",
                    help="keep only the modes below F (e.g. 20kHz): faster, see docs/dte.md")
-    p.add_argument("--samples", type=int, default=32, metavar="N",
-                   help="samples of K and F per mesh cycle (default 32)")
+    p.add_argument("--samples", type=int, default=None, metavar="N",
+                   help="samples of K and F per mesh cycle (dte default: chosen from the "
+                        "retained modes and the stiffness steps, printed; runup default 32)")
     p.add_argument("--rtol", type=float, default=None,
                    help="cvode/scipy tolerance (default 1e-8 for dte, 1e-7 for runup)")
     p.add_argument("--max-step", default=None, metavar="DT",
@@ -59,8 +60,10 @@ def model_options(args) -> dict:
     given: the library reads the quantities)."""
     kw = {"damping": args.damping, "nonlinear": args.nonlinear,
           "rotation_terms": args.rotation_terms, "backend": args.backend,
-          "samples": args.samples, "max_frequency": args.max_frequency,
+          "max_frequency": args.max_frequency,
           "max_step": args.max_step, "steps_per_period": args.steps_per_period}
+    if args.samples is not None:
+        kw["samples"] = args.samples
     if args.rtol is not None:
         kw["rtol"] = args.rtol
     return kw

@@ -37,6 +37,8 @@ def add_parser(sub):
                         "(default 1e-7, 1e-6 with --nonlinear)")
     p.add_argument("--max-periods", type=int, default=2000, metavar="N",
                    help="give up after N base periods (default 2000)")
+    p.add_argument("--check-resolution", action="store_true",
+                   help="also solve at twice the samples and report the peak-to-peak change")
     p.add_argument("--out", default="dte", metavar="DIR",
                    help="folder for dte.nc (dte_grid.nc for a speed range) and the plots "
                         "(default ./dte)")
@@ -51,8 +53,11 @@ def add_parser(sub):
 
 def dte_options(args) -> dict:
     """The keyword arguments of ``Model.dte`` from the options."""
-    return {**model_options(args), "harmonics": args.harmonics, "tol": args.tol,
-            "max_periods": args.max_periods}
+    kw = {**model_options(args), "harmonics": args.harmonics, "tol": args.tol,
+          "max_periods": args.max_periods}
+    if getattr(args, "check_resolution", False):
+        kw["check_resolution"] = True
+    return kw
 
 
 def run(args) -> int:
@@ -81,6 +86,11 @@ def run(args) -> int:
           f"{result.error:.2g}, {result.wall_time:.3g} s); {s['n_modes']} of {s['n_modes_all']} "
           f"elastic modes" + (f" (truncation error {s['truncation_error_fluctuation']:.2g})"
                               if s["n_modes"] < s["n_modes_all"] else ""))
+    print(f"  samples per mesh cycle: {s['samples']} ({s.get('samples_reason', 'given')})")
+    if "resolution_check" in s:
+        rc = s["resolution_check"]
+        print(f"  resolution check: peak-to-peak changes by "
+              f"{100 * rc['peak_to_peak_change']:.3g} % at {rc['samples_fine']} samples")
     for m in result.meshes:
         d = result.mesh_summary(m)
         n_o = min(5, args.harmonics)
