@@ -158,13 +158,94 @@ def sweep(n_points, baseline_points=25):
     return out
 
 
+def legacy_default_point(sm, speeds):
+    """The default ``gearsim sweep`` point as it was before the check rule (baseline): the
+    raised-H check solved at every speed by its own cold-started GMRES sweep, Hill's matrix by
+    the complex QR algorithm."""
+    import scipy.linalg as sla
+
+    import solvers.floquet as fl
+    from gearsim.analyses.hb_sweep.model import dte_change, dte_coefficients, dte_metrics
+    from gearsim.analyses.hb_sweep.solve import LTVStability
+    from solvers.hb import sweep_ltv
+
+    omegas = sm.omega(speeds)
+    main = sweep_ltv(sm.system, omegas, sm.settings.harmonics)
+    check = sweep_ltv(sm.system, omegas, sm.settings.raised_harmonics)
+    stab = LTVStability(sm)
+    saved = fl._hill_eig
+    fl._hill_eig = lambda A, basis: sla.eig(A, check_finite=False)
+    out = []
+    try:
+        with single_blas_thread():
+            for w in omegas:
+                sol, sol2 = next(main), next(check)
+                met = dte_metrics(sm, sol.basis, sol.z)
+                ch = dte_change(met["coefficients"], dte_coefficients(sm, sol2.basis, sol2.z))
+                out.append((met, ch, stab.multipliers(sol.omega)))
+    finally:
+        fl._hill_eig = saved
+    return out
+
+
+def default_point(n_points):
+    """ms per speed of the default ``gearsim sweep`` point (91 modes, H = 20, check at H = 30,
+    Hill on 12 modes / 6 harmonics) against the HB solve alone and the legacy default point,
+    same run, speeds 1000..10000 rpm; the outputs compared (max |mu|, DTE, the check's change
+    where both computed it)."""
+    case = damped_case()
+    speeds = np.linspace(1000, 10000, n_points) * RPM
+    res = {"points": n_points, "speed_rpm": [1000, 10000], "harmonics": 20}
+    sm0 = build_speed_model(case, SweepSettings(stability="none", check_raise=0))
+    sm = build_speed_model(case, SweepSettings())
+    list(ltv_sweep(sm, speeds[:2]))                       # warm-up
+    runs = {"hb_only": lambda: list(ltv_sweep(sm0, speeds)),
+            "legacy_default": lambda: legacy_default_point(sm, speeds),
+            "default": lambda: list(ltv_sweep(sm, speeds))}
+    outs = {}
+    for name, fn in runs.items():
+        load0 = os.getloadavg()
+        t = time.perf_counter()
+        outs[name] = fn()
+        res[name] = {"ms_per_speed": (time.perf_counter() - t) / n_points * 1e3,
+                     "loadavg_before": load0, "loadavg_after": os.getloadavg()}
+    new, old = outs["default"], outs["legacy_default"]
+    mu_new = np.array([p.max_multiplier for p in new])
+    mu_old = np.array([float(np.abs(m).max()) for _, _, m in old])
+    ch_new = np.array([p.harmonic_change for p in new])
+    ch_old = np.array([c for _, c, _ in old])
+    both = ~np.isnan(ch_new)
+    res["checks_run"] = int(both.sum())
+    res["max_multiplier_difference"] = float(np.max(np.abs(mu_new - mu_old)))
+    res["stable_labels_equal"] = bool(np.array_equal(mu_new < 1 + 1e-6, mu_old < 1 + 1e-6))
+    res["change_relative_difference_where_checked"] = float(
+        np.max(np.abs(ch_new[both] - ch_old[both]) / np.maximum(ch_old[both], 1e-300)))
+    res["worst_change_legacy"] = float(np.max(ch_old))
+    res["worst_change_checked"] = float(np.nanmax(ch_new))
+    res["ratio_legacy_over_default"] = res["legacy_default"]["ms_per_speed"] / res["default"]["ms_per_speed"]
+    res["ratio_default_over_hb_only"] = res["default"]["ms_per_speed"] / res["hb_only"]["ms_per_speed"]
+    return res
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="one speed, 50-point sweep")
+    ap.add_argument("--default-point", type=int, default=0, metavar="N",
+                    help="only the default sweep point against its legacy form, N speeds")
     ap.add_argument("--full-ode", action="store_true",
                     help="also the 91-mode model at 1500 rpm (CVODE takes minutes)")
     args = ap.parse_args()
     repeats = 2 if args.quick else 3
+    if args.default_point:
+        r = {"benchmark": "hb_gear_default_point",
+             "created": time.strftime("%Y-%m-%dT%H:%M:%S"),
+             "machine": {"platform": platform.platform(), "cpus": os.cpu_count()},
+             "default_point": default_point(args.default_point)}
+        out = ROOT / "benchmarks" / "results" / "hb_gear_default_point.json"
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(r, indent=2))
+        print(json.dumps(r["default_point"], indent=1))
+        return
     cases = [(20, 1500.0)] if args.quick else [(20, 1500.0), (20, 3000.0)]
     if args.full_ode:
         cases.append((None, 1500.0))

@@ -231,7 +231,9 @@ def flow(system, y0: np.ndarray, period: float, rtol: float = 1e-11):
     hK = np.arange(-((Kc.shape[0] - 1) // 2), (Kc.shape[0] - 1) // 2 + 1)
     hF = np.arange(-((Fc.shape[0] - 1) // 2), (Fc.shape[0] - 1) // 2 + 1)
 
-    def rhs(t, y):
+    rhs = _compiled_rhs(system, Minv, Kc, hK, Fc, hF)
+
+    def rhs_python(t, y):
         x, v = y[:n], y[n:2 * n]
         Y = y[2 * n:].reshape(2 * n, 2 * n)
         tau = omega * t
@@ -249,6 +251,9 @@ def flow(system, y0: np.ndarray, period: float, rtol: float = 1e-11):
         A[n:, n:] = -Minv @ Jv
         return np.concatenate([v, -Minv @ f, (A @ Y).reshape(-1)])
 
+    fast_gap = getattr(rhs, "gap", None)
+    if rhs is None:
+        rhs = rhs_python
     gaps = getattr(nl, "gaps", None)
     n_ev = 0 if gaps is None else len(gaps(np.zeros(n), 0.0))
     y = np.concatenate([np.asarray(y0, float), np.eye(2 * n).reshape(-1)])
@@ -259,6 +264,8 @@ def flow(system, y0: np.ndarray, period: float, rtol: float = 1e-11):
             def ev(tt, yy, i=i, t_start=t, skip=skip):
                 if i == skip and tt == t_start:
                     return np.nan   # the switch just handled: no sign change at the restart
+                if fast_gap is not None:
+                    return fast_gap(yy[:n], omega * tt, i)
                 return gaps(yy[:n], omega * tt)[i]
             ev.terminal = True
             events.append(ev)
@@ -276,6 +283,55 @@ def flow(system, y0: np.ndarray, period: float, rtol: float = 1e-11):
             y = sol.y[:, -1]
         return y[:2 * n], y[2 * n:].reshape(2 * n, 2 * n)
     raise SolverError(f"flow at omega = {omega:.9g}: more than 100000 switches in one period")
+
+
+def _trig_real(Xc, h):
+    """``sum_h Re(X_h e^{i h tau})`` as ``sum_{h>=0} Xcos[h] cos(h tau) + Xsin[h] sin(h tau)``
+    (exact for any coefficients ``Xc`` (2p+1, ...) at harmonics ``h = -p..p``)."""
+    p = int(np.max(np.abs(h)))
+    shape = (p + 1,) + Xc.shape[1:]
+    cos, sin = np.zeros(shape), np.zeros(shape)
+    for j, hh in enumerate(h):
+        a = abs(int(hh))
+        cos[a] += Xc[j].real
+        sin[a] += -np.sign(hh) * Xc[j].imag
+    return np.ascontiguousarray(cos), np.ascontiguousarray(sin)
+
+
+def _compiled_rhs(system, Minv, Kc, hK, Fc, hF):
+    """The compiled right-hand side of :func:`flow`
+    (:func:`solvers.floquet_kernels.dead_zone_flow_rhs`) for a linear system or one with
+    :class:`solvers.nonlinear.DeadZoneSprings`; None for other force laws (Python then)."""
+    from .floquet_kernels import dead_zone_flow_rhs, dead_zone_gap
+    from .nonlinear import DeadZoneSprings
+    nl = system.nonlinear
+    n = system.n
+    if nl is None:
+        B = np.zeros((0, n))
+        ks = es = cs = np.zeros((1, 0))
+        clear = np.zeros(0)
+    elif type(nl) is DeadZoneSprings:
+        B = np.ascontiguousarray(nl.B, dtype=float)
+        ks, es, cs = (np.ascontiguousarray(a, dtype=float)
+                      for a in (nl.k_samples, nl.e_samples, nl.c_samples))
+        clear = np.ascontiguousarray(np.broadcast_to(nl.backlash, (B.shape[0],)), dtype=float)
+    else:
+        return None
+    Kcos, Ksin = _trig_real(Kc, hK)
+    Fcos, Fsin = _trig_real(Fc, hF)
+    C = np.ascontiguousarray(system.C, dtype=float)
+    Mi = np.ascontiguousarray(Minv, dtype=float)
+    omega = float(system.omega)
+
+    def rhs(t, y):
+        return dead_zone_flow_rhs(t, y, omega, Mi, C, Kcos, Ksin, Fcos, Fsin, B, ks, es, cs,
+                                  clear)
+
+    if nl is not None:
+        def gap(x, tau, i):
+            return dead_zone_gap(x, tau, B, es, clear, i)
+        rhs.gap = gap
+    return rhs
 
 
 def monodromy_orbit(system, solution, rtol: float = 1e-11) -> np.ndarray:
@@ -353,7 +409,7 @@ def hill(system, basis: HarmonicBasis, z: np.ndarray, select: str = "centroid",
         A[:N, N:] = np.eye(N)
         A[N:, :N] = -MiK
         A[N:, N:] = -MiC
-        lam, V = sla.eig(A, check_finite=False)
+        lam, V = _hill_eig(A, basis)
     if not np.all(np.isfinite(lam)):
         raise SolverError(f"Hill's method at omega = {system.omega:.9g}: eigenvalues not finite")
     k = basis.k.astype(float)
@@ -371,6 +427,46 @@ def hill(system, basis: HarmonicBasis, z: np.ndarray, select: str = "centroid",
     T = 2 * np.pi / Om
     res = _result(np.exp(chosen * T), T, "hill-" + select, exponents=chosen)
     return (res, lam) if return_all else res
+
+
+def _real_harmonic_transform(basis: HarmonicBasis):
+    """``T`` (L, L) taking real cosine/sine coefficients ``(a_k, b_k)`` of a real signal to its
+    complex harmonics ``X_{+-k} = a_k -+ i b_k`` (rows and columns in the order of
+    ``basis.k``), and ``T^-1``."""
+    k = basis.k
+    L = k.size
+    pos = {int(kk): j for j, kk in enumerate(k)}
+    T = np.zeros((L, L), complex)
+    Ti = np.zeros((L, L), complex)
+    for j, kk in enumerate(k):
+        kk = int(kk)
+        if kk == 0:
+            T[j, j] = Ti[j, j] = 1.0
+        elif kk > 0:
+            m = pos[-kk]                    # column j: a_k, column m: b_k
+            T[j, j], T[j, m], T[m, j], T[m, m] = 1.0, -1j, 1.0, 1j
+            Ti[j, j], Ti[j, m], Ti[m, j], Ti[m, m] = 0.5, 0.5, 0.5j, -0.5j
+    return T, Ti
+
+
+def _hill_eig(A: np.ndarray, basis: HarmonicBasis):
+    """Eigenvalues and right eigenvectors of Hill's first-order matrix ``A`` (2N, 2N).
+
+    The perturbation equation is real, so ``A`` commutes with the conjugation of real signals
+    (``A[-k, -l] = conj A[k, l]`` blockwise) and ``T^-1 A T`` is real in the cosine/sine
+    coefficients (:func:`_real_harmonic_transform`): the real QR algorithm (about four times
+    cheaper than the complex one) gives the same spectrum, and ``T`` takes its eigenvectors
+    back to complex harmonics. A matrix that is not of that form (imaginary part above
+    ``1e-12`` of its largest entry after the transform) is solved as it is."""
+    L, n = 2 * basis.H + 1, basis.n
+    T, Ti = _real_harmonic_transform(basis)
+    A6 = A.reshape(2, L, n, 2, L, n)
+    Ar = np.einsum("ab,xbiycj,cd->xaiydj", Ti, A6, T, optimize=True).reshape(A.shape)
+    if np.abs(Ar.imag).max() > 1e-12 * max(np.abs(Ar).max(), 1e-300):
+        return sla.eig(A, check_finite=False)
+    lam, Vr = sla.eig(np.ascontiguousarray(Ar.real), check_finite=False, overwrite_a=True)
+    V = np.einsum("ab,xbic->xaic", T, Vr.reshape(2, L, n, -1), optimize=True)
+    return lam, V.reshape(Vr.shape)
 
 
 def _one_per_family(lam, order, m, Om, tol=1e-4):
@@ -467,7 +563,15 @@ def find_boundaries(phi_at: Callable[[float], np.ndarray], grid: np.ndarray,
     dict kind -> increasing array of roots
     """
     grid = np.asarray(grid, dtype=float)
-    phis = [phi_at(p) for p in grid]
+    cache = {}
+
+    def phi(p):      # each monodromy once: Brent's end points are grid points
+        p = float(p)
+        if p not in cache:
+            cache[p] = phi_at(p)
+        return cache[p]
+
+    phis = [phi(p) for p in grid]
     out = {}
     for kind in kinds:
         g = np.array([boundary_function(P, kind) for P in phis])
@@ -476,7 +580,7 @@ def find_boundaries(phi_at: Callable[[float], np.ndarray], grid: np.ndarray,
             if g[i] == 0.0:
                 roots.append(grid[i])
             elif g[i] * g[i + 1] < 0:
-                roots.append(brentq(lambda p: boundary_function(phi_at(p), kind), grid[i],
+                roots.append(brentq(lambda p: boundary_function(phi(p), kind), grid[i],
                                     grid[i + 1], xtol=xtol, rtol=4 * np.finfo(float).eps))
         out[kind] = np.array(roots)
     return out

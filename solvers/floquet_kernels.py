@@ -19,6 +19,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .dead_zone import branch_deflection, contact_branch
+
 TWO_PI = 2.0 * np.pi
 
 
@@ -120,3 +122,85 @@ def gauss_integrate(tb, substeps, omega, mode, Pc, Ps, S, Q, a, b, c, Y):
                 for p in range(m):
                     for q in range(ncol):
                         Y[p, q] += h * b[i] * K[i * m + p, q]
+
+
+@njit(cache=True)
+def dead_zone_flow_rhs(t, y, omega, Minv, C, Kcos, Ksin, Fcos, Fsin, B, ks, es, cs, clear):
+    """Right-hand side of :func:`solvers.floquet.flow` for dead-zone springs
+    (:class:`solvers.nonlinear.DeadZoneSprings`, the law of :mod:`solvers.dead_zone`): the
+    equations of motion ``M x'' + C x' + K(tau) x + B^T f(B x - e(tau), B v, tau) = F(tau)`` and
+    their variational equations ``Y' = A(t, y) Y`` in one vector ``[x, v, vec Y]``.
+
+    ``K``, ``F`` as real trigonometric sums (``Kcos[h] cos(h tau) + Ksin[h] sin(h tau)``), the
+    spring samples ``ks, es, cs`` (n_tau, n_c) read by periodic linear interpolation (as
+    :func:`solvers.fourier.linear_interpolate`)."""
+    n = Minv.shape[0]
+    m = 2 * n
+    tau = omega * t
+    K = np.zeros((n, n))
+    F = np.zeros(n)
+    for h in range(Kcos.shape[0]):
+        c, s = np.cos(h * tau), np.sin(h * tau)
+        K += Kcos[h] * c + Ksin[h] * s
+    for h in range(Fcos.shape[0]):
+        c, s = np.cos(h * tau), np.sin(h * tau)
+        F += Fcos[h] * c + Fsin[h] * s
+    x = y[:n]
+    v = y[n:m]
+    n_tau = ks.shape[0]
+    ph = (tau % (2 * np.pi)) / (2 * np.pi) * n_tau
+    fl = np.floor(ph)
+    i0 = int(fl) % n_tau
+    i1 = (i0 + 1) % n_tau
+    w = ph - fl
+    Jx = K.copy()
+    Jv = C.copy()
+    f = C @ v + K @ x - F
+    for j in range(B.shape[0]):
+        k = (1 - w) * ks[i0, j] + w * ks[i1, j]
+        e = (1 - w) * es[i0, j] + w * es[i1, j]
+        cd = (1 - w) * cs[i0, j] + w * cs[i1, j]
+        d = 0.0
+        bv = 0.0
+        for a in range(n):
+            d += B[j, a] * x[a]
+            bv += B[j, a] * v[a]
+        d -= e
+        br = contact_branch(d, clear[j])
+        if br != 0:
+            fj = k * branch_deflection(d, clear[j], br) + cd * bv
+            for a in range(n):
+                f[a] += B[j, a] * fj
+                for b in range(n):
+                    Jx[a, b] += k * B[j, a] * B[j, b]
+                    Jv[a, b] += cd * B[j, a] * B[j, b]
+    out = np.empty_like(y)
+    out[:n] = v
+    out[n:m] = -(Minv @ f)
+    MJx = Minv @ Jx
+    MJv = Minv @ Jv
+    Y = y[m:].reshape(m, m)
+    dY = np.empty((m, m))
+    dY[:n] = Y[n:]
+    dY[n:] = -(MJx @ Y[:n] + MJv @ Y[n:])
+    out[m:] = dY.reshape(-1)
+    return out
+
+
+@njit(cache=True)
+def dead_zone_gap(x, tau, B, es, clear, i):
+    """Switching function ``i`` of :meth:`solvers.nonlinear.DeadZoneSprings.gaps` (``delta_j``
+    for ``i = j < n_c``, ``delta_j + b_j`` for ``i = n_c + j``; 1 without a back side)."""
+    nc = B.shape[0]
+    j = i % nc
+    n_tau = es.shape[0]
+    ph = (tau % (2 * np.pi)) / (2 * np.pi) * n_tau
+    fl = np.floor(ph)
+    i0 = int(fl) % n_tau
+    w = ph - fl
+    d = -((1 - w) * es[i0, j] + w * es[(i0 + 1) % n_tau, j])
+    for a in range(x.shape[0]):
+        d += B[j, a] * x[a]
+    if i < nc:
+        return d
+    return d + clear[j] if np.isfinite(clear[j]) else 1.0

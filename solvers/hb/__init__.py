@@ -14,9 +14,9 @@ from .convergence import HarmonicConvergence, check_harmonics, top_energy_fracti
 from .operator import LTVOperator, PencilInverse
 from .reduction import modal_reduction
 from .residual import hb_residual, hill_blocks
-from .solve import HBSolution, solve_hb, solve_ltv, sweep_ltv
+from .solve import HBSolution, LTVFrequencySolver, solve_hb, solve_ltv, sweep_ltv
 
-__all__ = ["HarmonicBasis", "LTVOperator", "PencilInverse", "HBSolution", "solve_ltv", "sweep_ltv",
+__all__ = ["HarmonicBasis", "LTVOperator", "PencilInverse", "HBSolution", "LTVFrequencySolver", "solve_ltv", "sweep_ltv",
            "solve_hb", "hb_residual",
            "hill_blocks", "check_harmonics", "top_energy_fraction", "HarmonicConvergence",
            "modal_reduction"]

@@ -195,6 +195,49 @@ def sweep_ltv(system_at, params, harmonics: int, nu: int = 1, method: str = "gmr
             yield HBSolution(basis.to_real(X), basis, system.omega, float(res), 0, method)
 
 
+class LTVFrequencySolver:
+    """Harmonic-balance solves of one linear periodic system at any ``omega`` (GMRES): the
+    stiffness and forcing harmonics and the :class:`~solvers.hb.operator.PencilInverse`
+    preconditioner of ``(M, C, <K>)`` are built once (the pencil may be shared with another
+    harmonic count: it does not depend on ``H``).
+
+    Used for the raised-``H`` check of a sweep: started from the padded coefficients of the
+    ``H`` solution, GMRES needs only the few iterations that the added harmonics ask for.
+    """
+
+    def __init__(self, system: PeriodicSystem, harmonics: int, nu: int = 1,
+                 rtol: float = 1e-12, pencil: Optional[PencilInverse] = None):
+        if system.nonlinear is not None:
+            raise ValueError("LTVFrequencySolver: system has a nonlinear force")
+        self.system, self.rtol = system, rtol
+        self.basis = HarmonicBasis(system.n, harmonics, nu)
+        self.harm = stiffness_and_forcing_harmonics(system, self.basis)
+        if pencil is None:
+            try:
+                pencil = PencilInverse(system.M, system.C, system.K_mean())
+            except SolverError:
+                pencil = None
+        self.pencil = pencil
+
+    def solve(self, omega: float, x0: Optional[np.ndarray] = None) -> HBSolution:
+        """The solution at ``omega``; ``x0`` complex coefficients (2H'+1, n) of any ``H'``
+        (padded with zeros or cut to this ``H``)."""
+        system = dataclasses.replace(self.system, omega=float(omega))
+        basis = self.basis
+        op = LTVOperator(system, basis, self.harm)
+        guess = None
+        if x0 is not None:
+            x0 = np.asarray(x0, complex)
+            H, H0 = basis.H, (x0.shape[0] - 1) // 2
+            guess = np.zeros(op.F.shape, complex)
+            m = min(H, H0)
+            guess[H - m: H + m + 1] = x0[H0 - m: H0 + m + 1]
+        X = op.solve(method="gmres", rtol=self.rtol, pencil=self.pencil, x0=guess)
+        X = 0.5 * (X + np.conj(X[::-1]))
+        res = np.linalg.norm(basis.project(op.apply(X) - op.F)) / _forcing_scale(op, basis)
+        return HBSolution(basis.to_real(X), basis, system.omega, float(res), 0, "gmres")
+
+
 def contact_guess(system: PeriodicSystem, basis: HarmonicBasis) -> np.ndarray:
     """Starting coefficients: the linear response with every dead-zone spring engaged.
 

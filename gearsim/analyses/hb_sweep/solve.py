@@ -161,6 +161,7 @@ def ltv_sweep(sm: SpeedModel, speeds, skip=(), previous_multipliers=None) -> Ite
     SweepPoint
     """
     from solvers.hb import sweep_ltv
+    from solvers.hb.solve import LTVFrequencySolver
     from solvers.hb.threads import single_blas_thread
 
     if sm.system.nonlinear is not None:
@@ -174,7 +175,8 @@ def ltv_sweep(sm: SpeedModel, speeds, skip=(), previous_multipliers=None) -> Ite
     omegas = sm.omega(speeds[todo])
     main = sweep_ltv(sm.system, omegas, s.harmonics)
     H2 = s.raised_harmonics
-    check = sweep_ltv(sm.system, omegas, H2) if H2 else None
+    check = LTVFrequencySolver(sm.system, H2) if H2 else None
+    rule = CheckRule()
     stab = LTVStability(sm)
     prev = previous_multipliers
     with single_blas_thread():
@@ -182,18 +184,69 @@ def ltv_sweep(sm: SpeedModel, speeds, skip=(), previous_multipliers=None) -> Ite
             try:
                 sol = next(main)
                 met = dte_metrics(sm, sol.basis, sol.z)
-                change = math.nan
+                change, predicted = math.nan, math.nan
                 if check is not None:
-                    sol2 = next(check)
-                    change = dte_change(met["coefficients"],
-                                        dte_coefficients(sm, sol2.basis, sol2.z))
+                    predicted = rule.predict(met["top_fraction"])
+                    if rule.due(met["top_fraction"]):
+                        sol2 = check.solve(sol.omega, sol.basis.to_complex(sol.z))
+                        change = dte_change(met["coefficients"],
+                                            dte_coefficients(sm, sol2.basis, sol2.z))
+                        rule.record(met["top_fraction"], change)
+                        predicted = change
+                    else:
+                        rule.skip()
                 mult = stab.multipliers(sol.omega)
             except SolverError as exc:
                 raise SolverError(f"LTV steady state at {where(sm, w)} (point {i}): {exc}") from None
-            ok = met["top_fraction"] <= ENERGY_TOL and (math.isnan(change) or change <= CHANGE_TOL)
+            ok = met["top_fraction"] <= ENERGY_TOL and (math.isnan(predicted)
+                                                       or predicted <= CHANGE_TOL)
             yield SweepPoint(i, float(speeds[i]), met, mult, _stability_label(mult), change,
                              bool(ok), sol.residual_norm, bifurcation_flags(prev, mult))
             prev = mult
+
+
+class CheckRule:
+    """Where an LTV sweep runs its raised-``H`` check (the second solve).
+
+    The change on raising ``H`` comes from the harmonics beyond ``H``, whose amplitude follows
+    that of the top harmonics: between checks it is predicted as
+    ``c_last sqrt(f / f_last)`` from the top-harmonic energy fraction ``f`` (an energy, hence
+    the square root) of the point and of the last checked point. The check runs
+
+    * at the first point;
+    * where the prediction exceeds ``CHANGE_TOL / 10`` (within a factor 10 of the tolerance);
+    * where ``f`` has grown more than ``GROWTH`` times since the last check (outside the range
+      where the prediction was measured);
+    * after ``EVERY`` points without a check.
+
+    A skipped point reports ``harmonic_change`` NaN (not computed) and is ``converged`` when its
+    energy fraction and the predicted change pass.
+    """
+
+    GROWTH, EVERY = 4.0, 16
+
+    def __init__(self):
+        self.f_last, self.c_last, self.since = None, None, 0
+
+    def predict(self, f: float) -> float:
+        if self.f_last is None:
+            return math.nan
+        if self.f_last <= 0:
+            return self.c_last if f <= 0 else math.inf
+        return self.c_last * math.sqrt(max(f, 0.0) / self.f_last)
+
+    def due(self, f: float) -> bool:
+        if self.f_last is None or self.since + 1 >= self.EVERY:
+            return True
+        if f > self.GROWTH * self.f_last:
+            return True
+        return not (self.predict(f) <= 0.1 * CHANGE_TOL)
+
+    def record(self, f: float, change: float) -> None:
+        self.f_last, self.c_last, self.since = float(f), float(change), 0
+
+    def skip(self) -> None:
+        self.since += 1
 
 
 # ----------------------------------------------------------------------------- NLTV branch
