@@ -322,9 +322,10 @@ def test_shooting_agrees_with_transient_and_harmonic_balance():
     fundamental for the mesh-order amplitudes. The orbit's Floquet multipliers come with it
     (stable: max |mu| < 1)."""
     model = gearsim.load(SPUR).with_damping(0.02)
-    shoot = model.dte("3000 rpm", "150 N*m", progress=False)
+    # the sweep's 32 samples per mesh cycle in all three routes (one model)
+    shoot = model.dte("3000 rpm", "150 N*m", progress=False, samples=32)
     trans = model.dte("3000 rpm", "150 N*m", method="transient", rtol=1e-10, tol=1e-9,
-                      progress=False)
+                      progress=False, samples=32)
     assert shoot.method == "shooting" and trans.method == "transient"
     assert shoot.n_periods < 5 < trans.n_periods
     assert 0.5 < shoot.max_multiplier < 1.0 and np.isnan(trans.max_multiplier)

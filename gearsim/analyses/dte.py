@@ -483,10 +483,16 @@ def resolution(gs: GearSystem) -> tuple[int, str]:
     need = SAMPLES_PER_MODE_PERIOD * k_r
     why = (f"the fastest DTE-active mode ({f[r]:.4g} Hz, mesh order {k_r:.3g}) with "
            f"{SAMPLES_PER_MODE_PERIOD} samples per period")
-    K = s.K_samples
+    # the mesh stiffness over the cycle: K(tau) (LTV) or the contact springs' sum per mesh
+    # (NLTV: the mesh is carried by the springs), so that both models choose alike
+    K = s.K_samples.reshape(s.K_samples.shape[0], -1)
+    if s.nonlinear is not None and hasattr(s.nonlinear, "k_samples"):
+        ks = s.nonlinear.k_samples
+        K = np.stack([ks[:, gs.mesh_springs[m]].sum(axis=1) for m in gs.meshes], axis=1) \
+            if getattr(gs, "mesh_springs", None) else ks.sum(axis=1, keepdims=True)
     rng = np.ptp(K, axis=0).max()
     if K.shape[0] > 1 and rng > 0:
-        jump = np.abs(np.diff(K, axis=0, append=K[:1])).max(axis=(1, 2)).max() / rng
+        jump = np.abs(np.diff(K, axis=0, append=K[:1])).max(axis=0).max() / rng
         if jump > 0.5 and math.pi * k_d / STEP_PHASE > need:
             need = math.pi * k_d / STEP_PHASE
             why = (f"a stepwise mesh stiffness: its jumps placed to {STEP_PHASE} rad of the "
