@@ -661,6 +661,8 @@ def runup(model, speed_from, speed_to, duration, torque=None, *, damping=None,
     for name, v in (("speed_from", speed_from), ("speed_to", speed_to), ("duration", duration)):
         if v is None:
             raise CaseError(f"{name}: not given")
+    if samples is None:
+        raise CaseError("samples = None: the run-up needs an integer >= 4 (default 32)")
     check_model_options(samples, rtol)
     max_frequency = as_si(max_frequency, "frequency", "max_frequency", positive=True)
     _check_ramp(speed_from, speed_to, duration)
