@@ -49,8 +49,20 @@ def save_result(ds, path: str) -> str:
             out = out.drop_vars(name)
             for part, values in (("real", da.real), ("imag", da.imag)):
                 out[f"{name}.{part}"] = values.assign_attrs({**da.attrs, _PART_ATTR: part})
-    data = bytes(out.to_netcdf(engine=ENGINE))
+    with _no_dask_scheduler():   # in memory: no distributed write lock on a BytesIO
+        data = bytes(out.to_netcdf(engine=ENGINE))
     return write_file_bytes(path, data)
+
+
+def _no_dask_scheduler():
+    """While a dask.distributed client is the default scheduler, xarray takes a distributed
+    lock named by the write target, which an in-memory buffer cannot be: encode synchronously."""
+    import contextlib
+    try:
+        import dask
+    except ImportError:
+        return contextlib.nullcontext()
+    return dask.config.set(scheduler="synchronous")
 
 
 def load_result(path: str):
