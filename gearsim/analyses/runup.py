@@ -575,6 +575,23 @@ def runup_system(gs: GearSystem, speed_from: float, speed_to: float, duration: f
             else:
                 x, v, modes = cs.static_state(), np.zeros(cs.n), None
         phase = ph.phase()
+
+        def end_chunk(chunk, n0):
+            """Store the chunk just integrated (its blocks and the end state), move the bar."""
+            if ck is not None:
+                ck.write(chunk, {
+                    "done": np.array(done), "x": x, "v": v,
+                    "modes": np.asarray(modes, np.int64), "t": np.array(t_now),
+                    "time": np.array(times[n0:]), "speed": np.array(speeds[n0:]),
+                    "tracks": np.array([acc[m]["tr"][n0:] for m in meshes], complex),
+                    "spectrum": np.array([acc[m]["sp"][n0:] for m in meshes], float),
+                    "mean": np.array([acc[m]["mean"][n0:] for m in meshes], float)})
+            bar.n = done
+            bar.refresh()
+            if callback is not None:
+                callback(done, n_blocks)
+            return chunk + 1
+
         while done < n_blocks:
             b1 = min(n_blocks, done + per_chunk)
             k = np.arange(done * P * S, b1 * P * S + 1)
@@ -603,19 +620,7 @@ def runup_system(gs: GearSystem, speed_from: float, speed_to: float, duration: f
                     acc[m]["mean"] += list(mean)
                 _block_times(done, b1 - done)
                 done, t_now, modes = b1, float(span[1]), np.zeros(0, np.int64)
-                if ck is not None:
-                    ck.write(chunk, {
-                        "done": np.array(done), "x": x, "v": v,
-                        "modes": np.asarray(modes, np.int64), "t": np.array(t_now),
-                        "time": np.array(times[n0:]), "speed": np.array(speeds[n0:]),
-                        "tracks": np.array([acc[m]["tr"][n0:] for m in meshes], complex),
-                        "spectrum": np.array([acc[m]["sp"][n0:] for m in meshes], float),
-                        "mean": np.array([acc[m]["mean"][n0:] for m in meshes], float)})
-                chunk += 1
-                bar.n = done
-                bar.refresh()
-                if callback is not None:
-                    callback(done, n_blocks)
+                chunk = end_chunk(chunk, n0)
                 continue
             try:
                 tr = integrate(cs, span, x, v, backend=backend, t_eval=t_eval, phase=phase,
@@ -636,19 +641,7 @@ def runup_system(gs: GearSystem, speed_from: float, speed_to: float, duration: f
                 raise DTEFailed(f"{where}: non-finite DTE at {speeds[-1] * RPM:.6g} rpm")
             done, t_now = b1, float(tr.t_final)
             x, v, modes = tr.x_final, tr.v_final, tr.modes_final
-            if ck is not None:
-                ck.write(chunk, {
-                    "done": np.array(done), "x": x, "v": v,
-                    "modes": np.asarray(modes, np.int64), "t": np.array(t_now),
-                    "time": np.array(times[n0:]), "speed": np.array(speeds[n0:]),
-                    "tracks": np.array([acc[m]["tr"][n0:] for m in meshes], complex),
-                    "spectrum": np.array([acc[m]["sp"][n0:] for m in meshes], float),
-                    "mean": np.array([acc[m]["mean"][n0:] for m in meshes], float)})
-            chunk += 1
-            bar.n = done
-            bar.refresh()
-            if callback is not None:
-                callback(done, n_blocks)
+            chunk = end_chunk(chunk, n0)
     except KeyboardInterrupt:
         if ck is not None:
             ck.close()
