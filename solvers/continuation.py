@@ -447,15 +447,12 @@ def _minus_one_distance(mult, angle_tol=0.2):
     return float(np.abs(near).max() - 1.0) if near.size else -1.0
 
 
-def _locate_period_doubling(fun, st, u0, ds, tol, maxiter, stability, mult_end, p_end_step,
-                            iters=40):
-    """Illinois regula falsi on :func:`_minus_one_distance` of the multipliers along the previous
-    tangent from ``u0`` (trial points corrected onto the branch, as for folds). Returns
-    ``(p, mu)`` with ``mu`` the multiplier nearest -1 at the located point."""
-    a, fa = 0.0, _minus_one_distance(st.multipliers)
-    b, fb = ds, _minus_one_distance(mult_end)
-    if not (fa * fb < 0):
-        return 0.5 * (st.p + p_end_step), complex(-1.0)
+def _regula_falsi_on_branch(fun, st, u0, ds, fa, fb, test, tol, maxiter, iters, eps):
+    """Illinois regula falsi for a zero of ``test`` along the previous tangent from ``u0``:
+    each trial point ``u0 + s t`` (``0 < s < ds``, ``test`` = ``fa`` at 0 and ``fb`` at ``ds``)
+    is corrected back onto the branch; ``test(out) -> (value, record)`` reads the corrected
+    point. Returns the record of the last corrected point (None if none corrected)."""
+    a, b = 0.0, ds
     best, side = None, 0
     for _ in range(iters):
         s = (a * fb - b * fa) / (fb - fa)
@@ -464,11 +461,8 @@ def _locate_period_doubling(fun, st, u0, ds, tol, maxiter, stability, mult_end, 
         out = _correct(fun, st, u0 + s * st.tangent, st.tangent, tol, maxiter)
         if isinstance(out, str):
             break
-        z, p, _, _, _ = out
-        m = np.asarray(stability(z, p))
-        g = _minus_one_distance(m)
-        best = (float(p), complex(m[np.argmin(np.abs(m + 1.0))]))
-        if abs(g) < 1e-12 or (b - a) < 1e-12 * ds:
+        g, best = test(out)
+        if abs(g) < eps or (b - a) < 1e-12 * ds:
             break
         if np.sign(g) == np.sign(fa):
             a, fa = s, g
@@ -480,41 +474,37 @@ def _locate_period_doubling(fun, st, u0, ds, tol, maxiter, stability, mult_end, 
             if side == 1:
                 fa *= 0.5
             side = 1
+    return best
+
+
+def _locate_period_doubling(fun, st, u0, ds, tol, maxiter, stability, mult_end, p_end_step,
+                            iters=40):
+    """A real multiplier crossing -1 (:func:`_minus_one_distance`), located like a fold.
+    Returns ``(p, mu)`` with ``mu`` the multiplier nearest -1 at the located point."""
+    fa = _minus_one_distance(st.multipliers)
+    fb = _minus_one_distance(mult_end)
+    if not (fa * fb < 0):
+        return 0.5 * (st.p + p_end_step), complex(-1.0)
+
+    def test(out):
+        z, p, _, _, _ = out
+        m = np.asarray(stability(z, p))
+        return _minus_one_distance(m), (float(p), complex(m[np.argmin(np.abs(m + 1.0))]))
+
+    best = _regula_falsi_on_branch(fun, st, u0, ds, fa, fb, test, tol, maxiter, iters, 1e-12)
     return best if best is not None else (0.5 * (st.p + p_end_step), complex(-1.0))
 
 
 def _locate_fold(fun, st, u0, ds, t_end, tol, maxiter, p_end_step, iters=30):
-    """Illinois regula falsi on the p-component of the tangent, along the previous tangent's
-    direction from ``u0`` (each trial point is corrected back onto the branch)."""
-    a, fa = 0.0, st.tangent[-1]
-    b, fb = ds, t_end[-1]
-    best = None
-    side = 0
-    for _ in range(iters):
-        s = (a * fb - b * fa) / (fb - fa)
-        if not (a < s < b):
-            s = 0.5 * (a + b)
-        out = _correct(fun, st, u0 + s * st.tangent, st.tangent, tol, maxiter)
-        if isinstance(out, str):
-            break
+    """A fold: the zero of the p-component of the tangent (:func:`_regula_falsi_on_branch`)."""
+
+    def test(out):
         _, p, _, _, Ju = out
-        tp = _tangent(Ju, st.tangent)[-1]
-        best = p
-        if abs(tp) < 1e-13 or (b - a) < 1e-12 * ds:
-            break
-        if np.sign(tp) == np.sign(fa):
-            a, fa = s, tp
-            if side == -1:
-                fb *= 0.5
-            side = -1
-        else:
-            b, fb = s, tp
-            if side == 1:
-                fa *= 0.5
-            side = 1
-    if best is None:
-        return 0.5 * (st.p + p_end_step)
-    return float(best)
+        return _tangent(Ju, st.tangent)[-1], float(p)
+
+    best = _regula_falsi_on_branch(fun, st, u0, ds, st.tangent[-1], t_end[-1], test, tol,
+                                   maxiter, iters, 1e-13)
+    return 0.5 * (st.p + p_end_step) if best is None else best
 
 
 def trace(fun: Callable, z0: np.ndarray, p0: float, p_end: float, **kwargs) -> Branch:
