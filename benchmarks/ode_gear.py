@@ -38,9 +38,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from gearsim.case.loader import load_case  # noqa: E402
+import gearsim  # noqa: E402
 from gearsim.assembly.reduction import gear_system  # noqa: E402
-from gearsim.assembly.lti import build_lti_model  # noqa: E402
 from solvers.ode import compile_system, cvode_available  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -58,8 +57,8 @@ def errors(tr, ref, x0, row):
 
 
 def bench(config, periods, repeats, have_cvode, newmark=True):
-    model = build_lti_model(load_case(str(CASE)))
-    gs = gear_system(model, 3000 * 2 * math.pi / 60, 100.0, damping=0.05,
+    model = gearsim.load(CASE).with_damping(0.05).lti
+    gs = gear_system(model, 3000 * 2 * math.pi / 60, 100.0,
                      max_frequency=CONFIGS[config])
     m = compile_system(gs.system)
     row = gs.system.outputs["dte:mesh1"][0]

@@ -312,8 +312,7 @@ def build_periodic_system(model_or_case, speed: float | None = None, torque: flo
                           *, samples: int = 32, subsamples: int = 1, include=LTV,
                           nonlinear: bool = False, slices: int | None = None,
                           input_gear=None, output_gear=None, cells_per_pitch: int = 4,
-                          max_samples: int = 8192, rule: str = "midpoint",
-                          modal_ratio: float | None = None) -> PeriodicSystem:
+                          max_samples: int = 8192, rule: str = "midpoint") -> PeriodicSystem:
     """The gear model as a :class:`~solvers.periodic.PeriodicSystem` over one base period.
 
     Parameters
@@ -343,8 +342,6 @@ def build_periodic_system(model_or_case, speed: float | None = None, torque: flo
         Refuse base periods needing more samples.
     rule : {"midpoint", "gauss"}
         Slices along each contact line of involute meshes (:class:`TimeVaryingMesh`).
-    modal_ratio : float, optional
-        Modal damping ratio ζ; default ``[damping] modal_ratio`` (module docstring, Damping).
 
     Returns
     -------
@@ -462,7 +459,7 @@ def build_periodic_system(model_or_case, speed: float | None = None, torque: flo
     nl = _combine_springs(springs, n) if nonlinear else None
     system = PeriodicSystem(model.M.copy(), C, K, F, omega, nonlinear=nl, outputs=outputs,
                             dof_names=list(model.dof_names))
-    zeta = case.modal_damping_ratio if modal_ratio is None else float(modal_ratio)
+    zeta = case.modal_damping_ratio
     if zeta:
         system.C = C + modal_damping_matrix(system.M, mean_modes(system, model.free_dofs), zeta)
     system.info = {"base_period_revolutions": T, "mesh_harmonics": harm,

@@ -23,7 +23,7 @@ Damping: the reduced damping is the projection of the periodic system's ``C`` --
 damping ``c_d K_m`` of eq. 35 plus the modal damping of ``[damping] modal_ratio`` ζ, which
 :func:`build_periodic_system` defines on the modes of the mean periodic stiffness, the very
 modes used here, so it is ``2 zeta omega_k`` on the diagonal of the reduced equations. The
-reduction adds no damping of its own (``damping`` replaces the case's ratio; it is not added
+reduction adds no damping of its own (give the ratio through the case: ``model.with_damping``; it is not added
 to it). ``max_frequency`` keeps only the modes below it (Ritz truncation; the quasi-static
 error of the dropped flexibility is reported as ``truncation_error``). The projection, the
 rigid-body tolerance and the truncation estimate are :mod:`solvers.reduction`'s.
@@ -223,7 +223,7 @@ def _mesh_spring_index(model, springs):
 
 def gear_system(case_or_model, speed: float | None = None, torque: float | None = None, *,
                 nonlinear: bool = False, rotation_terms: bool = False, samples: int = 32,
-                subsamples: int = 1, slices: int | None = None, damping: float | None = None,
+                subsamples: int = 1, slices: int | None = None,
                 max_frequency: float | None = None, balance: bool = True,
                 rule: str = "midpoint") -> GearSystem:
     """Build the reduced periodic gear system (module docstring).
@@ -239,10 +239,6 @@ def gear_system(case_or_model, speed: float | None = None, torque: float | None 
         Include ``"rotation"`` (rotating flexible bodies, pseudo-forces of eq. 16).
     samples, subsamples, slices, rule
         As :func:`build_periodic_system`.
-    damping : float, optional
-        The modal damping ratio ζ **replacing** ``[damping] modal_ratio`` (the one meaning of
-        damping; the same as building from ``model.with_damping(damping)``): nothing is added
-        to the case's damping.
     max_frequency : float, optional
         Keep only elastic modes below this frequency [Hz].
     balance : bool
@@ -257,15 +253,12 @@ def gear_system(case_or_model, speed: float | None = None, torque: float | None 
     """
     from gearsim.assembly.lti import build_lti_model
     model = build_lti_model(case_or_model) if isinstance(case_or_model, Case) else case_or_model
-    if damping is not None and not (math.isfinite(damping) and 0 <= damping < 1):
-        raise CaseError(f"damping = {damping!r}: a modal damping ratio in [0, 1)")
     if max_frequency is not None and not (math.isfinite(max_frequency) and max_frequency > 0):
         raise CaseError(f"max_frequency = {max_frequency!r}: a positive frequency [Hz]")
     include = tuple(LTV) + (("rotation",) if rotation_terms else ())
     full = build_periodic_system(model, speed, torque, samples=samples, subsamples=subsamples,
-                                 include=include, nonlinear=nonlinear, slices=slices, rule=rule,
-                                 modal_ratio=damping)
-    zeta = float(model.case.modal_damping_ratio or 0.0) if damping is None else float(damping)
+                                 include=include, nonlinear=nonlinear, slices=slices, rule=rule)
+    zeta = float(model.case.modal_damping_ratio or 0.0)
     springs = full.nonlinear
     modes = mean_modes(full, model.free_dofs)
     check_rigid(full, modes)
