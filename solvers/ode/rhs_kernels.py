@@ -362,16 +362,12 @@ def rhs_first_order(tau, y, k_orders, MiD, MiU, Kc, V, f_orders, MiF, MiC, B, Mi
 
 
 @njit(cache=True, fastmath=True)
-def rhs_first_order_cached(tau, y, k_orders, MiD, MiU, Kc, V, f_orders, MiF, MiC, B, MiBt, S,
-                           backlash, mode, frozen, cache_tau, core, ydot):
-    """:func:`rhs_first_order` for a stiffness ``MiD[0] + MiU core(tau) V^T`` (a dense mean and
-    a low-rank periodic part, ``MiD`` of one layer), keeping the summed core of the last phase
-    in ``core`` / ``cache_tau[0]``: the Newton iterations and the difference-quotient
-    Jacobian-vector products of one step all evaluate at one time, and then cost
-    ``2 n^2 + n (r + q) + r q`` instead of also ``2 H r q`` for the core."""
-    n = y.shape[0] // 2
-    x = y[:n]
-    v = y[n:]
+def _cached_accel_without_mean(tau, x, v, k_orders, MiU, Kc, V, f_orders, MiF, B, MiBt, S,
+                               backlash, mode, frozen, cache_tau, core, a):
+    """``a = M^-1 (F(tau) - U core(tau) V^T x - B^T f_springs)``: the acceleration of the
+    cached right-hand sides without the mean stiffness and the damping, the summed low-rank
+    core kept for the last phase in ``core`` / ``cache_tau[0]``."""
+    n = x.shape[0]
     n_c = B.shape[0]
     if tau != cache_tau[0]:
         wk = np.empty(1 + 2 * k_orders.shape[0])
@@ -380,17 +376,12 @@ def rhs_first_order_cached(tau, y, k_orders, MiD, MiU, Kc, V, f_orders, MiF, MiC
         cache_tau[0] = tau
     wf = np.empty(1 + 2 * f_orders.shape[0])
     phase_weights(tau, f_orders, wf)
-    a = np.empty(n)
     stack_vector(wf, MiF, a)
-    kx = np.zeros(n)
     if Kc.shape[0] > 0:
+        kx = np.zeros(n)
         core_matvec(MiU, core, V, x, kx)
-    K0 = MiD[0]
-    for i in range(n):
-        s = 0.0
-        for j in range(n):
-            s += K0[i, j] * x[j] + MiC[i, j] * v[j]
-        a[i] -= s + kx[i]
+        for i in range(n):
+            a[i] -= kx[i]
     if n_c > 0:
         f = np.empty(n_c)
         kact = np.empty(n_c)
@@ -401,9 +392,29 @@ def rhs_first_order_cached(tau, y, k_orders, MiD, MiU, Kc, V, f_orders, MiF, MiC
             for j in range(n_c):
                 s += MiBt[i, j] * f[j]
             a[i] -= s
+
+
+@njit(cache=True, fastmath=True)
+def rhs_first_order_cached(tau, y, k_orders, MiD, MiU, Kc, V, f_orders, MiF, MiC, B, MiBt, S,
+                           backlash, mode, frozen, cache_tau, core, ydot):
+    """:func:`rhs_first_order` for a stiffness ``MiD[0] + MiU core(tau) V^T`` (a dense mean and
+    a low-rank periodic part, ``MiD`` of one layer), keeping the summed core of the last phase
+    in ``core`` / ``cache_tau[0]``: the Newton iterations and the difference-quotient
+    Jacobian-vector products of one step all evaluate at one time, and then cost
+    ``2 n^2 + n (r + q) + r q`` instead of also ``2 H r q`` for the core."""
+    n = y.shape[0] // 2
+    x = y[:n]
+    v = y[n:]
+    a = np.empty(n)
+    _cached_accel_without_mean(tau, x, v, k_orders, MiU, Kc, V, f_orders, MiF, B, MiBt, S,
+                               backlash, mode, frozen, cache_tau, core, a)
+    K0 = MiD[0]
     for i in range(n):
+        s = 0.0
+        for j in range(n):
+            s += K0[i, j] * x[j] + MiC[i, j] * v[j]
         ydot[i] = v[i]
-        ydot[n + i] = a[i]
+        ydot[n + i] = a[i] - s
 
 
 @njit(cache=True, fastmath=True)
@@ -416,34 +427,12 @@ def rhs_modal_cached(tau, y, k_orders, kd, MiU, Kc, V, f_orders, MiF, cd, B, MiB
     n = y.shape[0] // 2
     x = y[:n]
     v = y[n:]
-    n_c = B.shape[0]
-    if tau != cache_tau[0]:
-        wk = np.empty(1 + 2 * k_orders.shape[0])
-        phase_weights(tau, k_orders, wk)
-        lowrank_core(wk, Kc, core)
-        cache_tau[0] = tau
-    wf = np.empty(1 + 2 * f_orders.shape[0])
-    phase_weights(tau, f_orders, wf)
     a = np.empty(n)
-    stack_vector(wf, MiF, a)
-    kx = np.zeros(n)
-    if Kc.shape[0] > 0:
-        core_matvec(MiU, core, V, x, kx)
-    for i in range(n):
-        a[i] -= kd[i] * x[i] + cd[i] * v[i] + kx[i]
-    if n_c > 0:
-        f = np.empty(n_c)
-        kact = np.empty(n_c)
-        cact = np.empty(n_c)
-        spring_forces(tau, x, v, B, S, backlash, mode, frozen, f, kact, cact)
-        for i in range(n):
-            s = 0.0
-            for j in range(n_c):
-                s += MiBt[i, j] * f[j]
-            a[i] -= s
+    _cached_accel_without_mean(tau, x, v, k_orders, MiU, Kc, V, f_orders, MiF, B, MiBt, S,
+                               backlash, mode, frozen, cache_tau, core, a)
     for i in range(n):
         ydot[i] = v[i]
-        ydot[n + i] = a[i]
+        ydot[n + i] = a[i] - (kd[i] * x[i] + cd[i] * v[i])
 
 
 @njit(cache=True, fastmath=True)

@@ -31,7 +31,7 @@ import numpy as np
 from numba import njit
 
 from solvers.ode.newmark_kernels import lu_factor, lu_solve
-from solvers.ode.rhs_kernels import any_bad, phase_weights, stack_vector
+from solvers.ode.rhs_kernels import any_bad, phase_weights
 
 #: Status codes of :func:`sweep_advance`.
 DONE, DIVERGED = 0, 3
