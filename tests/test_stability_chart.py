@@ -316,3 +316,24 @@ def test_case_without_a_mesh_cycle_is_refused(tmp_path):
     path.write_text(RIGID_LTV.replace("teeth = [40, 60]\ncontact_ratio = 1.6\n", ""))
     with pytest.raises(CaseError, match="teeth"):
         _chart(str(path), "1000:2000:3rpm", None)
+
+
+def test_cli_method_flag_is_the_api_method(rigid_case_file, tmp_path, capsys):
+    """`gearsim stability ... --method gauss` is model.stability(..., method="gauss"): the same
+    multipliers bit for bit and the method recorded in the result file; the default (Magnus)
+    agrees with Gauss-Legendre to the 1e-8 the two integrators are validated to (tests of
+    solvers.floquet), so a flag that did not reach the API could not pass both checks."""
+    out = tmp_path / "g.nc"
+    rc = main(["stability", rigid_case_file, "--speed", "19000:21000:3rpm", "--modes", "5",
+               "--executor", "serial", "--method", "gauss", "--out", str(out), "--json"])
+    assert rc == 0
+    capsys.readouterr()
+    back = gearsim.open_result(str(out))
+    assert back.dataset.attrs["monodromy_method"] == "gauss"
+    lib = _chart(rigid_case_file, "19000:21000:3rpm", None, method="gauss")
+    assert np.array_equal(back.margin, lib.margin)
+    magnus = _chart(rigid_case_file, "19000:21000:3rpm", None)
+    assert np.allclose(magnus.margin, lib.margin, atol=1e-8, rtol=0)
+    with pytest.raises(SystemExit) as info:      # argparse: usage line and one error line
+        main(["stability", rigid_case_file, "--speed", "19000:21000:3rpm", "--method", "euler"])
+    assert info.value.code == 2 and "--method" in capsys.readouterr().err

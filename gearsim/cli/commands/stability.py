@@ -21,7 +21,8 @@ RPM = 2 * np.pi / 60.0
 #: API argument name -> flag, for translating library messages.
 FLAGS = {"speed": "--speed", "modes": "--modes", "samples": "--samples", "tol": "--tol",
          "damping": "--damping", "resume": "--resume", "retry_failed": "--retry-failed",
-         "n_modes": "--modes", "orders": "--orders", "mac_min": "--mac-min"}
+         "n_modes": "--modes", "orders": "--orders", "mac_min": "--mac-min",
+         "method": "--method"}
 
 
 def add_parser(sub):
@@ -59,6 +60,9 @@ def add_parser(sub):
                    help="stiffness samples per mesh cycle (default 32)")
     p.add_argument("--tol", type=float, default=1e-6,
                    help="unstable when max|mu| > 1 + tol (default 1e-6)")
+    p.add_argument("--method", default="magnus", choices=("magnus", "gauss"),
+                   help="monodromy integrator: sixth-order Magnus (default) or Gauss-Legendre "
+                        "(the method before; slower)")
     p.add_argument("--executor", default="local", choices=("serial", "local", "dask"),
                    help="where points run: serial (here), local processes (default), dask")
     p.add_argument("--workers", type=int, default=None, metavar="N",
@@ -142,7 +146,7 @@ def run(args) -> int:
                                 executor=args.executor, workers=args.workers,
                                 scheduler=args.scheduler, resume=args.resume,
                                 overwrite=args.overwrite, retry_failed=args.retry_failed,
-                                out=out)
+                                out=out, method=args.method)
     except SweepInterrupted:  # main() says it in the command's words (--resume), status 130
         raise
     except CaseError as exc:
