@@ -99,3 +99,48 @@ def test_engine_choice_and_errors(model):
                     engine="kernel", **kw)
     with pytest.raises(CaseError, match="engine = 'fast'"):
         model.runup("8000 rpm", "8500 rpm", "0.005 s", engine="fast", **kw)
+
+
+def test_diagonal_low_rank_step_equals_the_dense_step(model):
+    """The structured kernel (sweep_advance_dlr: diagonal D_0 and C = diag + U Cc V^T, the
+    Woodbury solve about a diagonal) is the same generalized-alpha step as the general one
+    (dense C, inverse of the mean step matrix): over 6000 steps of a ramp through 8000 ->
+    10000 rpm the states and the sampled outputs agree to 1e-10 relative (round-off grows
+    with the steps; a step of 1 % more moves them by ~1e-5); the structure is found on the
+    spur pair (mesh damping plus modal damping) and refused for a dense C."""
+    import solvers.ode.sweep_kernel as sk
+    from gearsim.assembly.reduction import gear_system
+    from solvers.ode import compile_system
+    w0 = 8000 / 60 * 2 * math.pi
+    gs = gear_system(model.lti, w0, None)
+    cs = compile_system(gs.at_speed(w0))
+    dlr = sk.diagonal_low_rank(cs)
+    assert dlr is not None
+    k0, cd, Cc = dlr
+    np.testing.assert_allclose(np.diag(cd) + cs.U @ Cc @ cs.V.T, cs.C, rtol=0,
+                               atol=1e-12 * np.abs(cs.C).max())
+    om0 = gs.base_omega(w0)
+    alpha = (gs.base_omega(1.25 * w0) - om0) / 0.02
+    h = 2 * math.pi / om0 / 128
+    B = np.atleast_2d(cs.system.outputs["dte:mesh1"])
+    t_out = np.linspace(0.0, 6000 * h, 777)
+    x0 = cs.static_state()
+    got = {}
+    for flag, step in ((True, h), (False, h), (True, 1.01 * h)):
+        sk.DIAGONAL_LOW_RANK = flag
+        try:
+            got[flag, step] = sk.sweep_integrate(cs, om0, alpha, 0.0, 6000 * h, x0,
+                                                 np.zeros(cs.n), step, t_out, B)
+        finally:
+            sk.DIAGONAL_LOW_RANK = True
+    (xa, va, Ya, na), (xb, vb, Yb, nb) = got[True, h], got[False, h]
+    assert na == nb == 6000
+    np.testing.assert_allclose(xa, xb, rtol=0, atol=1e-10 * np.abs(xb).max())
+    np.testing.assert_allclose(va, vb, rtol=0, atol=1e-10 * np.abs(vb).max())
+    np.testing.assert_allclose(Ya, Yb, rtol=0, atol=1e-10 * np.abs(Yb).max())
+    assert np.abs(got[True, 1.01 * h][2] - Yb).max() > 1e-6 * np.abs(Yb).max()
+
+    class Dense:                         # the same system with a C outside the structure
+        M, D, U, V, Kc = cs.M, cs.D, cs.U, cs.V, cs.Kc
+        C = cs.C + 1e-3 * np.abs(cs.C).max() * np.ones((cs.n, cs.n))
+    assert sk.diagonal_low_rank(Dense) is None

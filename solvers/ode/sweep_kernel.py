@@ -405,6 +405,256 @@ def sweep_advance(t0, t1, h, omega0, alpha, x, v, M, m_identity, C, k_orders, D,
     return DONE
 
 
+# ----------------------------------------------------------------- diagonal plus low rank
+@njit(cache=True, fastmath=True)
+def sweep_advance_dlr(t0, t1, h, omega0, alpha, x, v, k0, cd, k_orders, U, KcT, V, Cc,
+                      f_orders, Gf, Qf, params, t_out, Bout, Y, max_norm, info):
+    """:func:`sweep_advance` for ``M = I``, a diagonal mean stiffness ``D_0 = diag(k0)`` and a
+    damping matrix ``C = diag(cd) + U Cc V^T`` in the span of the low-rank stiffness factors
+    (modal damping on the mean modes plus a damping proportional to the mesh stiffness, as in
+    modal coordinates): ``J(tau) = Lambda + U (c_k W(tau) + c_c Cc) V^T`` with ``Lambda``
+    diagonal, so the step is the Woodbury solve about ``Lambda`` and the forces are ``O(n r)``
+    (against ``O(n^2)`` for the dense ``C`` and ``D_0^-1``). Same step, same grid and the same
+    outputs as :func:`sweep_advance` (to round-off); ``KcT[i q + k, m] = Kc[m, i, k]``."""
+    n = x.shape[0]
+    am, af, beta, gamma = params[0], params[1], params[2], params[3]
+    cm = 1.0 - am
+    H = k_orders.shape[0]
+    same = f_orders.shape[0] == H
+    if same:
+        for k in range(H):
+            if f_orders[k] != k_orders[k]:
+                same = False
+    max_order = 0
+    for k in range(H):
+        max_order = max(max_order, k_orders[k])
+    for k in range(f_orders.shape[0]):
+        max_order = max(max_order, f_orders[k])
+    use_rec = max_order <= 4 * (H + f_orders.shape[0]) + 8
+    cs = np.empty((2, max_order + 1))
+    wk = np.empty(1 + 2 * H)
+    wf = np.empty(1 + 2 * f_orders.shape[0])
+    r = U.shape[1]
+    q = V.shape[1]
+    W = np.empty((r, q))
+    Gm = np.empty((r, q))
+    zx = np.empty(q)
+    zv = np.empty(q)
+    cvec = np.empty(r)
+    lam = np.empty(n)
+    Z = np.empty((n, r))
+    P = np.empty((q, r))
+    ssc = np.empty(q)
+    tsc = np.empty(r)
+    Gsc = np.empty((r, r))
+    gpiv = np.zeros(r, dtype=np.int64)
+    gf = np.empty(Qf.shape[0])
+    a = np.empty(n)
+    a1 = np.empty(n)
+    R = np.empty(n)
+    F = np.empty(n)
+    xp = np.empty(n)
+    vp = np.empty(n)
+    x1 = np.empty(n)
+    v1 = np.empty(n)
+    rhs = np.empty(n)
+    xo = np.empty(n)
+    n_out = t_out.shape[0]
+    n_y = Bout.shape[0]
+    # consistent start: a = -(C v + K x - F)
+    tau = sweep_tau(t0, omega0, alpha)
+    _weights(tau, k_orders, use_rec, max_order, cs, wk)
+    if not same:
+        _weights(tau, f_orders, use_rec, max_order, cs, wf)
+    _forcing(wk if same else wf, Gf, Qf, gf, F)
+    _core(wk, KcT, W)
+    _force_dlr(k0, cd, U, V, W, Cc, F, x, v, zx, zv, cvec, R)
+    for i in range(n):
+        a[i] = -R[i]
+    p = 0
+    while p < n_out and t_out[p] <= t0:
+        for o in range(n_y):
+            s = 0.0
+            for j in range(n):
+                s += Bout[o, j] * x[j]
+            Y[p, o] = s
+        p += 1
+    n_grid = int(np.floor((t1 - t0) / h * (1 + 1e-12)))
+    t_last = t0 + n_grid * h
+    tail = t1 - t_last > 1e-9 * h
+    n_total = n_grid + (1 if tail else 0)
+    hh = h
+    _prepare_dlr(k0, cd, U, V, cm, (1.0 - af) * beta * hh * hh, (1.0 - af) * gamma * hh,
+                 lam, Z, P)
+    for k in range(n_total):
+        if k < n_grid:
+            tn = t0 + k * h
+            t_next = t0 + (k + 1) * h
+        else:
+            tn = t_last
+            t_next = t1
+            hh = t1 - t_last
+            _prepare_dlr(k0, cd, U, V, cm, (1.0 - af) * beta * hh * hh,
+                         (1.0 - af) * gamma * hh, lam, Z, P)
+        ck = (1.0 - af) * beta * hh * hh
+        cc = (1.0 - af) * gamma * hh
+        tau1 = sweep_tau(t_next, omega0, alpha)
+        _weights(tau1, k_orders, use_rec, max_order, cs, wk)
+        if not same:
+            _weights(tau1, f_orders, use_rec, max_order, cs, wf)
+        _forcing(wk if same else wf, Gf, Qf, gf, F)
+        _core(wk, KcT, W)
+        c1 = hh * hh * (0.5 - beta)
+        c2 = hh * (1.0 - gamma)
+        for i in range(n):
+            xp[i] = x[i] + hh * v[i] + c1 * a[i]
+            vp[i] = v[i] + c2 * a[i]
+        # rhs = -(am a + af R + (1 - af) (C vp + K xp - F))
+        _force_dlr(k0, cd, U, V, W, Cc, F, xp, vp, zx, zv, cvec, rhs)
+        for i in range(n):
+            rhs[i] = -((1.0 - af) * rhs[i] + af * R[i] + am * a[i])
+        # a1 = J^-1 rhs, J = Lambda + U Gm V^T, Gm = ck W + cc Cc (Woodbury about Lambda)
+        for i in range(r):
+            for kk in range(q):
+                Gm[i, kk] = ck * W[i, kk] + cc * Cc[i, kk]
+        for i in range(n):
+            a1[i] = rhs[i] / lam[i]
+        for kk in range(q):
+            s = 0.0
+            for i in range(n):
+                s += V[i, kk] * a1[i]
+            ssc[kk] = s
+        for i in range(r):
+            s = 0.0
+            for kk in range(q):
+                s += Gm[i, kk] * ssc[kk]
+            tsc[i] = s
+            for b in range(r):
+                g = 1.0 if i == b else 0.0
+                for kk in range(q):
+                    g += Gm[i, kk] * P[kk, b]
+                Gsc[i, b] = g
+        lu_factor(Gsc, gpiv)
+        lu_solve(Gsc, gpiv, tsc)
+        for i in range(n):
+            s = 0.0
+            for b in range(r):
+                s += Z[i, b] * tsc[b]
+            a1[i] -= s
+        c3 = beta * hh * hh
+        c4 = gamma * hh
+        for i in range(n):
+            x1[i] = xp[i] + c3 * a1[i]
+            v1[i] = vp[i] + c4 * a1[i]
+        if any_bad(x1, max_norm) or any_bad(v1, 1e300):
+            info[0] = k
+            info[1] = tn
+            return DIVERGED
+        last = k == n_total - 1
+        while p < n_out and t_out[p] <= t_next + (1e-9 * hh if last else 0.0):
+            s_ = (t_out[p] - tn) / hh
+            if s_ > 1.0:
+                s_ = 1.0
+            s2 = s_ * s_
+            s3 = s2 * s_
+            h00 = 2 * s3 - 3 * s2 + 1
+            h10 = (s3 - 2 * s2 + s_) * hh
+            h01 = -2 * s3 + 3 * s2
+            h11 = (s3 - s2) * hh
+            for i in range(n):
+                xo[i] = h00 * x[i] + h10 * v[i] + h01 * x1[i] + h11 * v1[i]
+            for o in range(n_y):
+                s = 0.0
+                for j in range(n):
+                    s += Bout[o, j] * xo[j]
+                Y[p, o] = s
+            p += 1
+        for i in range(n):
+            R[i] = -(cm * a1[i] + am * a[i] + af * R[i]) / (1.0 - af)
+            x[i] = x1[i]
+            v[i] = v1[i]
+            a[i] = a1[i]
+    info[0] = n_total
+    info[1] = t1
+    return DONE
+
+
+@njit(cache=True, fastmath=True)
+def _force_dlr(k0, cd, U, V, W, Cc, F, x, v, zx, zv, c, R):
+    """``R = C v + K(tau) x - F`` with ``C = diag(cd) + U Cc V^T``,
+    ``K = diag(k0) + U W V^T``."""
+    n = x.shape[0]
+    r, q = W.shape
+    for k in range(q):
+        sx = 0.0
+        sv = 0.0
+        for j in range(n):
+            sx += V[j, k] * x[j]
+            sv += V[j, k] * v[j]
+        zx[k] = sx
+        zv[k] = sv
+    for i in range(r):
+        s = 0.0
+        for k in range(q):
+            s += W[i, k] * zx[k] + Cc[i, k] * zv[k]
+        c[i] = s
+    for i in range(n):
+        s = k0[i] * x[i] + cd[i] * v[i] - F[i]
+        for k in range(r):
+            s += U[i, k] * c[k]
+        R[i] = s
+
+
+@njit(cache=True, fastmath=True)
+def _prepare_dlr(k0, cd, U, V, cm, ck, cc, lam, Z, P):
+    """``Lambda = cm + ck k0 + cc cd`` (the diagonal of the step matrix), ``Z = Lambda^-1 U``,
+    ``P = V^T Z``."""
+    n = k0.shape[0]
+    for i in range(n):
+        lam[i] = cm + ck * k0[i] + cc * cd[i]
+    for b in range(U.shape[1]):
+        for i in range(n):
+            Z[i, b] = U[i, b] / lam[i]
+    for a_ in range(V.shape[1]):
+        for b in range(U.shape[1]):
+            s = 0.0
+            for i in range(n):
+                s += V[i, a_] * Z[i, b]
+            P[a_, b] = s
+
+
+def diagonal_low_rank(model, tol: float = 1e-12):
+    """``(k0, cd, Cc)`` with ``D_0 = diag(k0)`` and ``C = diag(cd) + U Cc V^T`` to ``tol``
+    (relative to the largest entry of each) when ``M = I`` and the system has a low-rank
+    periodic stiffness, else None. ``Cc`` is the least-squares fit of the off-diagonal
+    entries of ``C`` (``r q`` unknowns); ``cd`` the diagonal left over."""
+    M = np.asarray(model.M, float)
+    n = M.shape[0]
+    Kc = np.asarray(model.Kc)
+    if Kc.shape[0] == 0 or not np.array_equal(M, np.eye(n)) or np.asarray(model.D).shape[0] < 1:
+        return None
+    D0 = np.asarray(model.D[0], float)
+    k0 = np.diag(D0).copy()
+    if np.abs(D0 - np.diag(k0)).max() > tol * max(np.abs(k0).max(), 1e-300):
+        return None
+    C = np.asarray(model.C, float)
+    U = np.asarray(model.U, float)
+    V = np.asarray(model.V, float)
+    r, q = U.shape[1], V.shape[1]
+    off = ~np.eye(n, dtype=bool)
+    # C_ij = sum_ab U_ia Cc_ab V_jb on i != j
+    A = np.einsum("ia,jb->ijab", U, V)[off].reshape(-1, r * q)
+    if A.size:
+        Cc = np.linalg.lstsq(A, C[off], rcond=None)[0].reshape(r, q)
+    else:
+        Cc = np.zeros((r, q))
+    cd = np.diag(C - U @ Cc @ V.T).copy()
+    rec = np.diag(cd) + U @ Cc @ V.T
+    if np.abs(rec - C).max() > tol * max(np.abs(C).max(), 1e-300):
+        return None
+    return k0, cd, np.ascontiguousarray(Cc)
+
+
 def forcing_factors(F_stack, tol: float = 1e-13):
     """``(Gf, Qf)`` with ``F_stack^T = Gf Qf`` (truncated SVD: singular values below ``tol``
     of the largest dropped, which is FFT round-off), or ``(F_stack^T, I)`` when that is not
@@ -422,15 +672,26 @@ def forcing_factors(F_stack, tol: float = 1e-13):
 
 _PREPARED = {}
 
+#: Use :func:`sweep_advance_dlr` where the system has its structure (``M = I``, diagonal
+#: ``D_0``, damping diagonal plus low rank in the stiffness factors); False forces the
+#: general :func:`sweep_advance` (benchmarks and tests compare the two).
+DIAGONAL_LOW_RANK = True
+
 
 def _prepared(model):
-    """``(Gf, Qf, M, M is I, static state)`` of a model, computed once per model."""
+    """``(Gf, Qf, M, M is I, static state, dlr)`` of a model, computed once per model;
+    ``dlr`` is ``(k0, cd, Cc, KcT)`` of :func:`diagonal_low_rank` or None."""
     key = id(model)
     got = _PREPARED.get(key)
     if got is None or got[0] is not model:
         M = np.ascontiguousarray(model.M, dtype=float)
+        dlr = diagonal_low_rank(model)
+        if dlr is not None:
+            Kc = np.asarray(model.Kc, float)
+            KcT = np.ascontiguousarray(Kc.reshape(Kc.shape[0], -1).T)
+            dlr = (*dlr, KcT)
         got = (model, *forcing_factors(model.F_stack), M,
-               bool(np.array_equal(M, np.eye(M.shape[0]))), model.static_state())
+               bool(np.array_equal(M, np.eye(M.shape[0]))), model.static_state(), dlr)
         _PREPARED.clear()
         _PREPARED[key] = got
     return got[1:]
@@ -447,7 +708,7 @@ def sweep_integrate(model, omega0: float, alpha: float, t0: float, t1: float, x0
     from solvers.ode.trajectory import IntegrationFailed
     if model.n_springs or model.generic is not None:
         raise ValueError("sweep_integrate: linear systems only (no springs, no generic force)")
-    Gf, Qf, M, m_identity, static = _prepared(model)
+    Gf, Qf, M, m_identity, static, dlr = _prepared(model)
     x = np.array(x0, dtype=float)
     v = np.array(v0, dtype=float)
     t_out = np.ascontiguousarray(t_out, dtype=float)
@@ -458,11 +719,18 @@ def sweep_integrate(model, omega0: float, alpha: float, t0: float, t1: float, x0
     Y = np.zeros((t_out.size, B.shape[0]))
     info = np.zeros(2)
     params = np.array(coefficients(rho_inf), dtype=float)
-    status = sweep_advance(float(t0), float(t1), float(h), float(omega0), float(alpha), x, v,
-                           M, m_identity, model.C,
-                           model.k_orders, model.D, model.U, model.Kc, model.V,
-                           model.f_orders, Gf, Qf, params, t_out, B, Y,
-                           min(float(max_norm), 1e300), info)
+    if dlr is not None and DIAGONAL_LOW_RANK:
+        k0, cd, Cc, KcT = dlr
+        status = sweep_advance_dlr(float(t0), float(t1), float(h), float(omega0), float(alpha),
+                                   x, v, k0, cd, model.k_orders, model.U, KcT, model.V, Cc,
+                                   model.f_orders, Gf, Qf, params, t_out, B, Y,
+                                   min(float(max_norm), 1e300), info)
+    else:
+        status = sweep_advance(float(t0), float(t1), float(h), float(omega0), float(alpha), x,
+                               v, M, m_identity, model.C,
+                               model.k_orders, model.D, model.U, model.Kc, model.V,
+                               model.f_orders, Gf, Qf, params, t_out, B, Y,
+                               min(float(max_norm), 1e300), info)
     if status != DONE:
         raise IntegrationFailed(
             f"run-up kernel failed in the step from t = {info[1]:.9g} s (step h = {h:.3g} s): "
