@@ -407,48 +407,75 @@ def sweep_advance(t0, t1, h, omega0, alpha, x, v, M, m_identity, C, k_orders, D,
 
 # ----------------------------------------------------------------- diagonal plus low rank
 @njit(cache=True, fastmath=True)
-def sweep_advance_dlr(t0, t1, h, omega0, alpha, x, v, k0, cd, k_orders, U, KcT, V, Cc,
-                      f_orders, Gf, Qf, params, t_out, Bout, Y, max_norm, info):
+def _fourier(tau, tab, acc):
+    """``acc[j] = tab[0, j] + sum_o (tab[o, j] cos(o tau) + tab[o, nf + j] sin(o tau))``
+    (``nf = acc.size``): every coefficient series of the step in one pass of the
+    angle-addition recurrence (the same recurrence as :func:`trig_weights`)."""
+    nf = acc.shape[0]
+    c1 = np.cos(tau)
+    s1 = np.sin(tau)
+    for j in range(nf):
+        acc[j] = tab[0, j]
+    ck = 1.0
+    sk = 0.0
+    for o in range(1, tab.shape[0]):
+        cn = ck * c1 - sk * s1
+        sk = sk * c1 + ck * s1
+        ck = cn
+        for j in range(nf):
+            acc[j] += tab[o, j] * ck + tab[o, nf + j] * sk
+
+
+@njit(cache=True, fastmath=True)
+def _solve_small(G, t, gpiv):
+    """``t = G^-1 t`` for the Woodbury capacitance matrix (closed form for ``r <= 2``)."""
+    r = t.shape[0]
+    if r == 1:
+        t[0] = t[0] / G[0, 0]
+    elif r == 2:
+        det = G[0, 0] * G[1, 1] - G[0, 1] * G[1, 0]
+        t0 = (G[1, 1] * t[0] - G[0, 1] * t[1]) / det
+        t[1] = (G[0, 0] * t[1] - G[1, 0] * t[0]) / det
+        t[0] = t0
+    elif r > 2:
+        lu_factor(G, gpiv)
+        lu_solve(G, gpiv, t)
+
+
+@njit(cache=True, fastmath=True)
+def sweep_advance_dlr(t0, t1, h, omega0, alpha, x, v, k0, cd, UT, VT, Cc, tab, Gf, params,
+                      t_out, Bout, Y, max_norm, info):
     """:func:`sweep_advance` for ``M = I``, a diagonal mean stiffness ``D_0 = diag(k0)`` and a
     damping matrix ``C = diag(cd) + U Cc V^T`` in the span of the low-rank stiffness factors
     (modal damping on the mean modes plus a damping proportional to the mesh stiffness, as in
     modal coordinates): ``J(tau) = Lambda + U (c_k W(tau) + c_c Cc) V^T`` with ``Lambda``
     diagonal, so the step is the Woodbury solve about ``Lambda`` and the forces are ``O(n r)``
-    (against ``O(n^2)`` for the dense ``C`` and ``D_0^-1``). Same step, same grid and the same
-    outputs as :func:`sweep_advance` (to round-off); ``KcT[i q + k, m] = Kc[m, i, k]``."""
+    (against ``O(n^2)`` for the dense ``C`` and ``D_0^-1``). The core ``W(tau)`` (``r q``
+    entries) and the forcing factor ``g(tau) = Qf w(tau)`` (``F = Gf g``) are Fourier series
+    in ``tau`` evaluated together by :func:`_fourier` from ``tab`` (:func:`fourier_table`).
+    Same step, same grid and the same outputs as :func:`sweep_advance` (to round-off);
+    ``UT = U^T``, ``VT = V^T`` (contiguous rows)."""
     n = x.shape[0]
     am, af, beta, gamma = params[0], params[1], params[2], params[3]
     cm = 1.0 - am
-    H = k_orders.shape[0]
-    same = f_orders.shape[0] == H
-    if same:
-        for k in range(H):
-            if f_orders[k] != k_orders[k]:
-                same = False
-    max_order = 0
-    for k in range(H):
-        max_order = max(max_order, k_orders[k])
-    for k in range(f_orders.shape[0]):
-        max_order = max(max_order, f_orders[k])
-    use_rec = max_order <= 4 * (H + f_orders.shape[0]) + 8
-    cs = np.empty((2, max_order + 1))
-    wk = np.empty(1 + 2 * H)
-    wf = np.empty(1 + 2 * f_orders.shape[0])
-    r = U.shape[1]
-    q = V.shape[1]
+    r = UT.shape[0]
+    q = VT.shape[0]
+    rq = r * q
+    nf = tab.shape[1] // 2
+    kf = nf - rq
+    acc = np.empty(nf)
     W = np.empty((r, q))
     Gm = np.empty((r, q))
     zx = np.empty(q)
     zv = np.empty(q)
     cvec = np.empty(r)
     lam = np.empty(n)
-    Z = np.empty((n, r))
+    ZT = np.empty((r, n))
     P = np.empty((q, r))
     ssc = np.empty(q)
     tsc = np.empty(r)
     Gsc = np.empty((r, r))
     gpiv = np.zeros(r, dtype=np.int64)
-    gf = np.empty(Qf.shape[0])
     a = np.empty(n)
     a1 = np.empty(n)
     R = np.empty(n)
@@ -462,13 +489,8 @@ def sweep_advance_dlr(t0, t1, h, omega0, alpha, x, v, k0, cd, k_orders, U, KcT, 
     n_out = t_out.shape[0]
     n_y = Bout.shape[0]
     # consistent start: a = -(C v + K x - F)
-    tau = sweep_tau(t0, omega0, alpha)
-    _weights(tau, k_orders, use_rec, max_order, cs, wk)
-    if not same:
-        _weights(tau, f_orders, use_rec, max_order, cs, wf)
-    _forcing(wk if same else wf, Gf, Qf, gf, F)
-    _core(wk, KcT, W)
-    _force_dlr(k0, cd, U, V, W, Cc, F, x, v, zx, zv, cvec, R)
+    _coefficients(sweep_tau(t0, omega0, alpha), tab, acc, W, Gf, kf, F)
+    _force_dlr(k0, cd, UT, VT, W, Cc, F, x, v, zx, zv, cvec, R)
     for i in range(n):
         a[i] = -R[i]
     p = 0
@@ -484,8 +506,8 @@ def sweep_advance_dlr(t0, t1, h, omega0, alpha, x, v, k0, cd, k_orders, U, KcT, 
     tail = t1 - t_last > 1e-9 * h
     n_total = n_grid + (1 if tail else 0)
     hh = h
-    _prepare_dlr(k0, cd, U, V, cm, (1.0 - af) * beta * hh * hh, (1.0 - af) * gamma * hh,
-                 lam, Z, P)
+    _prepare_dlr(k0, cd, UT, VT, cm, (1.0 - af) * beta * hh * hh, (1.0 - af) * gamma * hh,
+                 lam, ZT, P)
     for k in range(n_total):
         if k < n_grid:
             tn = t0 + k * h
@@ -494,23 +516,18 @@ def sweep_advance_dlr(t0, t1, h, omega0, alpha, x, v, k0, cd, k_orders, U, KcT, 
             tn = t_last
             t_next = t1
             hh = t1 - t_last
-            _prepare_dlr(k0, cd, U, V, cm, (1.0 - af) * beta * hh * hh,
-                         (1.0 - af) * gamma * hh, lam, Z, P)
+            _prepare_dlr(k0, cd, UT, VT, cm, (1.0 - af) * beta * hh * hh,
+                         (1.0 - af) * gamma * hh, lam, ZT, P)
         ck = (1.0 - af) * beta * hh * hh
         cc = (1.0 - af) * gamma * hh
-        tau1 = sweep_tau(t_next, omega0, alpha)
-        _weights(tau1, k_orders, use_rec, max_order, cs, wk)
-        if not same:
-            _weights(tau1, f_orders, use_rec, max_order, cs, wf)
-        _forcing(wk if same else wf, Gf, Qf, gf, F)
-        _core(wk, KcT, W)
+        _coefficients(sweep_tau(t_next, omega0, alpha), tab, acc, W, Gf, kf, F)
         c1 = hh * hh * (0.5 - beta)
         c2 = hh * (1.0 - gamma)
         for i in range(n):
             xp[i] = x[i] + hh * v[i] + c1 * a[i]
             vp[i] = v[i] + c2 * a[i]
         # rhs = -(am a + af R + (1 - af) (C vp + K xp - F))
-        _force_dlr(k0, cd, U, V, W, Cc, F, xp, vp, zx, zv, cvec, rhs)
+        _force_dlr(k0, cd, UT, VT, W, Cc, F, xp, vp, zx, zv, cvec, rhs)
         for i in range(n):
             rhs[i] = -((1.0 - af) * rhs[i] + af * R[i] + am * a[i])
         # a1 = J^-1 rhs, J = Lambda + U Gm V^T, Gm = ck W + cc Cc (Woodbury about Lambda)
@@ -522,7 +539,7 @@ def sweep_advance_dlr(t0, t1, h, omega0, alpha, x, v, k0, cd, k_orders, U, KcT, 
         for kk in range(q):
             s = 0.0
             for i in range(n):
-                s += V[i, kk] * a1[i]
+                s += VT[kk, i] * a1[i]
             ssc[kk] = s
         for i in range(r):
             s = 0.0
@@ -534,13 +551,11 @@ def sweep_advance_dlr(t0, t1, h, omega0, alpha, x, v, k0, cd, k_orders, U, KcT, 
                 for kk in range(q):
                     g += Gm[i, kk] * P[kk, b]
                 Gsc[i, b] = g
-        lu_factor(Gsc, gpiv)
-        lu_solve(Gsc, gpiv, tsc)
-        for i in range(n):
-            s = 0.0
-            for b in range(r):
-                s += Z[i, b] * tsc[b]
-            a1[i] -= s
+        _solve_small(Gsc, tsc, gpiv)
+        for b in range(r):
+            tb = tsc[b]
+            for i in range(n):
+                a1[i] -= ZT[b, i] * tb
         c3 = beta * hh * hh
         c4 = gamma * hh
         for i in range(n):
@@ -580,7 +595,24 @@ def sweep_advance_dlr(t0, t1, h, omega0, alpha, x, v, k0, cd, k_orders, U, KcT, 
 
 
 @njit(cache=True, fastmath=True)
-def _force_dlr(k0, cd, U, V, W, Cc, F, x, v, zx, zv, c, R):
+def _coefficients(tau, tab, acc, W, Gf, kf, F):
+    """The core ``W(tau)`` and the forcing ``F(tau) = Gf g(tau)`` from one :func:`_fourier`
+    pass (``acc = [W.ravel(), g]``)."""
+    _fourier(tau, tab, acc)
+    r, q = W.shape
+    for i in range(r):
+        for k in range(q):
+            W[i, k] = acc[i * q + k]
+    rq = r * q
+    for i in range(F.shape[0]):
+        s = 0.0
+        for j in range(kf):
+            s += Gf[i, j] * acc[rq + j]
+        F[i] = s
+
+
+@njit(cache=True, fastmath=True)
+def _force_dlr(k0, cd, UT, VT, W, Cc, F, x, v, zx, zv, c, R):
     """``R = C v + K(tau) x - F`` with ``C = diag(cd) + U Cc V^T``,
     ``K = diag(k0) + U W V^T``."""
     n = x.shape[0]
@@ -589,8 +621,8 @@ def _force_dlr(k0, cd, U, V, W, Cc, F, x, v, zx, zv, c, R):
         sx = 0.0
         sv = 0.0
         for j in range(n):
-            sx += V[j, k] * x[j]
-            sv += V[j, k] * v[j]
+            sx += VT[k, j] * x[j]
+            sv += VT[k, j] * v[j]
         zx[k] = sx
         zv[k] = sv
     for i in range(r):
@@ -599,28 +631,55 @@ def _force_dlr(k0, cd, U, V, W, Cc, F, x, v, zx, zv, c, R):
             s += W[i, k] * zx[k] + Cc[i, k] * zv[k]
         c[i] = s
     for i in range(n):
-        s = k0[i] * x[i] + cd[i] * v[i] - F[i]
-        for k in range(r):
-            s += U[i, k] * c[k]
-        R[i] = s
+        R[i] = k0[i] * x[i] + cd[i] * v[i] - F[i]
+    for k in range(r):
+        ck_ = c[k]
+        for i in range(n):
+            R[i] += UT[k, i] * ck_
 
 
 @njit(cache=True, fastmath=True)
-def _prepare_dlr(k0, cd, U, V, cm, ck, cc, lam, Z, P):
-    """``Lambda = cm + ck k0 + cc cd`` (the diagonal of the step matrix), ``Z = Lambda^-1 U``,
-    ``P = V^T Z``."""
+def _prepare_dlr(k0, cd, UT, VT, cm, ck, cc, lam, ZT, P):
+    """``Lambda = cm + ck k0 + cc cd`` (the diagonal of the step matrix),
+    ``Z = Lambda^-1 U`` (as ``ZT``), ``P = V^T Z``."""
     n = k0.shape[0]
     for i in range(n):
         lam[i] = cm + ck * k0[i] + cc * cd[i]
-    for b in range(U.shape[1]):
+    for b in range(UT.shape[0]):
         for i in range(n):
-            Z[i, b] = U[i, b] / lam[i]
-    for a_ in range(V.shape[1]):
-        for b in range(U.shape[1]):
+            ZT[b, i] = UT[b, i] / lam[i]
+    for a_ in range(VT.shape[0]):
+        for b in range(UT.shape[0]):
             s = 0.0
             for i in range(n):
-                s += V[i, a_] * Z[i, b]
+                s += VT[a_, i] * ZT[b, i]
             P[a_, b] = s
+
+
+def fourier_table(k_orders, Kc, f_orders, Qf):
+    """Coefficients of :func:`_fourier` for the core ``W(tau) = sum_m w_{1+m}(tau) Kc_m``
+    (entries ``i q + k``) and the forcing factor ``g(tau) = Qf w_f(tau)`` (after them):
+    ``tab[o] = [cos coefficients of order o, sin coefficients]``, ``o = 0..max order``
+    (the weights ``w = [1, cos(o_0 tau), sin(o_0 tau), ...]`` of :func:`trig_weights`)."""
+    Kc = np.asarray(Kc, float)
+    Qf = np.asarray(Qf, float)
+    k_orders = np.asarray(k_orders, np.int64)
+    f_orders = np.asarray(f_orders, np.int64)
+    rq = Kc.shape[1] * Kc.shape[2] if Kc.ndim == 3 else 0
+    kf = Qf.shape[0]
+    nf = rq + kf
+    top = int(max([0, *k_orders.tolist(), *f_orders.tolist()]))
+    tab = np.zeros((top + 1, 2 * nf))
+    core = Kc.reshape(Kc.shape[0], -1)
+    for k, o in enumerate(k_orders):
+        tab[o, :rq] += core[2 * k]
+        tab[o, nf:nf + rq] += core[2 * k + 1]
+    if kf:
+        tab[0, rq:nf] = Qf[:, 0]
+        for k, o in enumerate(f_orders):
+            tab[o, rq:nf] += Qf[:, 1 + 2 * k]
+            tab[o, nf + rq:] += Qf[:, 2 + 2 * k]
+    return tab
 
 
 def diagonal_low_rank(model, tol: float = 1e-12):
@@ -680,17 +739,23 @@ DIAGONAL_LOW_RANK = True
 
 def _prepared(model):
     """``(Gf, Qf, M, M is I, static state, dlr)`` of a model, computed once per model;
-    ``dlr`` is ``(k0, cd, Cc, KcT)`` of :func:`diagonal_low_rank` or None."""
+    ``dlr`` is ``(k0, cd, Cc)`` of :func:`diagonal_low_rank` with ``U^T``, ``V^T`` and the
+    :func:`fourier_table`, or None."""
     key = id(model)
     got = _PREPARED.get(key)
     if got is None or got[0] is not model:
         M = np.ascontiguousarray(model.M, dtype=float)
+        Gf, Qf = forcing_factors(model.F_stack)
         dlr = diagonal_low_rank(model)
-        if dlr is not None:
-            Kc = np.asarray(model.Kc, float)
-            KcT = np.ascontiguousarray(Kc.reshape(Kc.shape[0], -1).T)
-            dlr = (*dlr, KcT)
-        got = (model, *forcing_factors(model.F_stack), M,
+        top = max([0, *np.asarray(model.k_orders).tolist(),
+                   *np.asarray(model.f_orders).tolist()])
+        if dlr is not None and top <= 4 * (len(model.k_orders) + len(model.f_orders)) + 8:
+            dlr = (*dlr, np.ascontiguousarray(np.asarray(model.U, float).T),
+                   np.ascontiguousarray(np.asarray(model.V, float).T),
+                   fourier_table(model.k_orders, model.Kc, model.f_orders, Qf))
+        else:               # the recurrence over every order up to the top one would not pay
+            dlr = None
+        got = (model, Gf, Qf, M,
                bool(np.array_equal(M, np.eye(M.shape[0]))), model.static_state(), dlr)
         _PREPARED.clear()
         _PREPARED[key] = got
@@ -720,10 +785,9 @@ def sweep_integrate(model, omega0: float, alpha: float, t0: float, t1: float, x0
     info = np.zeros(2)
     params = np.array(coefficients(rho_inf), dtype=float)
     if dlr is not None and DIAGONAL_LOW_RANK:
-        k0, cd, Cc, KcT = dlr
+        k0, cd, Cc, UT, VT, tab = dlr
         status = sweep_advance_dlr(float(t0), float(t1), float(h), float(omega0), float(alpha),
-                                   x, v, k0, cd, model.k_orders, model.U, KcT, model.V, Cc,
-                                   model.f_orders, Gf, Qf, params, t_out, B, Y,
+                                   x, v, k0, cd, UT, VT, Cc, tab, Gf, params, t_out, B, Y,
                                    min(float(max_norm), 1e300), info)
     else:
         status = sweep_advance(float(t0), float(t1), float(h), float(omega0), float(alpha), x,
