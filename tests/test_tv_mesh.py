@@ -278,3 +278,32 @@ def test_modification_and_line_mesh_errors():
         'location = "outer_radius"', 'location = "outer_radius"\ncontact_ratio = 1.6')
     with pytest.raises(CaseError, match=r"meshes\[0\]\.contact_ratio = 1\.6 needs tooth counts"):
         loads_case(text)
+
+
+def test_involute_slicing_is_memoised_per_geometry(monkeypatch):
+    """A second mesh object of the same case (a model derived by with_damping, another
+    assembly) gets the memoised slicing -- equal arrays, fresh copies, no second slicing --
+    while another slice count or another damping-independent geometry input slices again."""
+    import dataclasses
+
+    import gearsim.elements.mesh.time_varying as tv
+    case = load_case(case_path("spur_pair_involute.toml"))
+    model = build_lti_model(case)
+    th = np.linspace(0.0, 0.3, 7)
+    calls = []
+    real = tv.TimeVaryingMesh._involute_slices_now
+    monkeypatch.setattr(tv.TimeVaryingMesh, "_involute_slices_now",
+                        lambda self, *a: calls.append(1) or real(self, *a))
+    monkeypatch.setattr(tv, "_SLICE_MEMO", {})
+    a = TimeVaryingMesh(case, case.meshes[0], model.centres).slices(th)
+    b = TimeVaryingMesh(case, case.meshes[0], model.centres).slices(th)
+    assert len(calls) == 1
+    for f in dataclasses.fields(a):
+        np.testing.assert_array_equal(getattr(a, f.name), getattr(b, f.name))
+    b.points[:] = 0.0                                   # a copy: the memo is untouched
+    c = TimeVaryingMesh(case, case.meshes[0], model.centres).slices(th)
+    np.testing.assert_array_equal(c.points, a.points)
+    TimeVaryingMesh(case, case.meshes[0], model.centres, slices=3).slices(th)
+    moved = dataclasses.replace(case.meshes[0], offset=case.meshes[0].offset + 1e-3)
+    TimeVaryingMesh(case, moved, model.centres).slices(th)
+    assert len(calls) == 3

@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -198,6 +199,11 @@ class SliceSet:
                            np.repeat(self.normal[None, :], n, axis=0), damping_proportional)
 
 
+#: Involute slicings by :meth:`TimeVaryingMesh._slicing_key` (oldest dropped first).
+_SLICE_MEMO: dict = {}
+_SLICE_MEMO_SIZE = 32
+
+
 class TimeVaryingMesh:
     """One mesh of a case as a function of its mesh position ``theta*``.
 
@@ -229,6 +235,7 @@ class TimeVaryingMesh:
         if self.slices_per_line < 1:
             raise CaseError(f"slices = {slices!r}: must be an integer >= 1")
         c1 = np.asarray(centres[self.gears[0]], dtype=float)
+        self._pinion_centre = c1.copy()
         self.kind = mesh.model
         if self.kind == "involute":
             self.pair = involute_pair(g1, g2, mesh, c1)
@@ -305,7 +312,38 @@ class TimeVaryingMesh:
             return self._involute_slices(th, window, max(1, int(subsamples)))
         return self._line_slices(th, window)
 
+    def _slicing_key(self, th, window, sub):
+        """What the involute slicing at ``th`` depends on: the mesh and gear specifications
+        (frozen dataclasses, every field in their repr), the pinion centre, the slicing
+        settings, the positions, and the stamp of a stiffness table file."""
+        files = []
+        for name in ("stiffness_table", "unloaded_ste"):
+            path = getattr(self.spec, name, None)
+            if path:
+                try:
+                    st = os.stat(path)
+                    files.append((path, st.st_mtime_ns, st.st_size))
+                except OSError:
+                    return None
+        return (repr(self.spec), repr(self.gear_specs), self._pinion_centre.tobytes(),
+                self.slices_per_line, self.rule, th.tobytes(), float(window), int(sub),
+                tuple(files))
+
     def _involute_slices(self, th, window, sub):
+        """The slices of :meth:`slices` for an involute mesh, computed once per geometry and
+        positions (:data:`_SLICE_MEMO`: a model derived by ``with_damping`` or another
+        assembly of the same case slices the same teeth again otherwise); fresh copies."""
+        key = self._slicing_key(th, window, sub)
+        got = _SLICE_MEMO.get(key) if key is not None else None
+        if got is None:
+            got = self._involute_slices_now(th, window, sub)
+            if key is not None:
+                if len(_SLICE_MEMO) >= _SLICE_MEMO_SIZE:
+                    _SLICE_MEMO.pop(next(iter(_SLICE_MEMO)))
+                _SLICE_MEMO[key] = got
+        return SliceSet(th.copy(), *(a.copy() for a in got))
+
+    def _involute_slices_now(self, th, window, sub):
         parts = []
         for t, theta in enumerate(th):
             for j in range(sub):
@@ -330,8 +368,8 @@ class TimeVaryingMesh:
             out["z"][sli] = sl.plane[:, 1]
             out["st"][sli] = tj
             i += m
-        return SliceSet(th, out["sample"], out["points"], out["lengths"], out["k"], self.normal,
-                        out["pair"], out["path"], out["z"], out["st"])
+        return (out["sample"], out["points"], out["lengths"], out["k"], self.normal.copy(),
+                out["pair"], out["path"], out["z"], out["st"])
 
     def pair_fractions(self, theta, window: float = 0.0):
         """Line meshes: ``(sample, k, f)`` of every tooth pair in contact, ``f`` the fraction of
