@@ -144,3 +144,34 @@ def test_diagonal_low_rank_step_equals_the_dense_step(model):
         M, D, U, V, Kc = cs.M, cs.D, cs.U, cs.V, cs.Kc
         C = cs.C + 1e-3 * np.abs(cs.C).max() * np.ones((cs.n, cs.n))
     assert sk.diagonal_low_rank(Dense) is None
+
+
+@pytest.mark.parametrize("r, q, kf", [(2, 2, 2), (2, 3, 4)])
+def test_fourier_table_pass_equals_the_weighted_sums(r, q, kf):
+    """The one-pass coefficient evaluation of the structured kernel (fourier_table +
+    _coefficients: padded to 8 series and summed in registers for (2, 2, 2), the general loop
+    for 10 series) gives the core W = sum_m w_{1+m} Kc_m and the forcing F = Gf Qf w of the
+    general kernel (trig_weights, _core, _forcing) to 1e-13, with gaps in the orders."""
+    import solvers.ode.sweep_kernel as sk
+    rng = np.random.default_rng(3)
+    k_orders = np.array([1, 2, 4, 7])
+    f_orders = np.array([1, 3, 4])
+    Kc = rng.standard_normal((2 * k_orders.size, r, q))
+    Qf = rng.standard_normal((kf, 1 + 2 * f_orders.size))
+    Gf = rng.standard_normal((5, kf))
+    tab = sk.fourier_table(k_orders, Kc, f_orders, Qf)
+    acc = np.empty(tab.shape[1] // 2)
+    assert (acc.size == 8) == (r * q + kf <= 8)
+    KcT = np.ascontiguousarray(Kc.reshape(Kc.shape[0], -1).T)
+    for tau in (0.0, 0.7, 12.3, -4.1):
+        W, F = np.empty((r, q)), np.empty(5)
+        sk._coefficients(tau, tab, acc, W, Gf, kf, F)
+        cs = np.empty((2, 8))
+        wk, wf = np.empty(1 + 2 * k_orders.size), np.empty(1 + 2 * f_orders.size)
+        sk.trig_weights(tau, k_orders, 7, cs, wk)
+        sk.trig_weights(tau, f_orders, 7, cs, wf)
+        W0, F0 = np.empty((r, q)), np.empty(5)
+        sk._core(wk, KcT, W0)
+        sk._forcing(wf, Gf, Qf, np.empty(kf), F0)
+        np.testing.assert_allclose(W, W0, rtol=0, atol=1e-13 * np.abs(W0).max())
+        np.testing.assert_allclose(F, F0, rtol=0, atol=1e-13 * np.abs(F0).max())
