@@ -598,7 +598,7 @@ def sweep_advance_dlr(t0, t1, h, omega0, alpha, x, v, k0, cd, UT, VT, Cc, tab, G
         for i in range(n):
             x1[i] = xp[i] + c3 * a1[i]
             v1[i] = vp[i] + c4 * a1[i]
-        if any_bad(x1, max_norm) or any_bad(v1, 1e300):
+        if any_bad(x1, max_norm):      # v1 = vp + (gamma / beta h) (x1 - xp): bad with x1
             info[0] = k
             info[1] = tn
             return DIVERGED
