@@ -1,28 +1,31 @@
-"""Run-up: the fused kernel (``engine="kernel"``, :mod:`solvers.ode.sweep_kernel`) against the
-general path (``engine="python"``: chunks through :func:`solvers.ode.integrate`, newmark with
-its chord-Newton step, start by integrating until steady) and against a bare numba loop of the
-same generalized-alpha step on the same matrices, all in one run.
+"""Run-up: the fused kernel (``engine="kernel"``, :mod:`solvers.ode.sweep_kernel`) as it is
+now against the same call before this round (the general kernel ``sweep_advance`` with the
+dense damping and mean-step inverse, and the mesh slicing redone for the damped model: the
+"before" path, ``DIAGONAL_LOW_RANK = False`` and no slicing memo), alternated in one run, and
+against a bare numba loop of the same generalized-alpha step on the same matrices.
 
 Case: ``cases/spur_pair_involute.toml`` (11 modes), 2 % modal damping, ``--from`` 2000 ->
 ``--to`` 30000 rpm in ``--duration`` 0.5 s, newmark at 128 steps per shortest mesh period (the
-defaults of ``gearsim runup``). Reported per engine: wall time of the whole ``Model.runup`` (best
-of ``--repeats`` after a warm-up; compilation excluded), the time in the integration (the
-run-up's wall time less its start), time per step; for the bare loops the time per step of
+defaults of ``gearsim runup``). Reported per path: CPU (``time.process_time``) and wall time of
+the whole ``Model.runup`` (each of ``--repeats`` alternated rounds after a warm-up; compilation
+excluded), the integration alone (one kernel call over the whole ramp, alternated likewise) per
+step; for the bare loops the time per step of
 
 * ``bare_woodbury``: predictor, ``K(tau) x`` (mean + low-rank part), the factorised forcing,
   the step solved by the Woodbury update of the mean-stiffness LU, ``M = I`` and the
-  out-of-balance force from the step equation -- the arithmetic of the kernel without the
-  outputs, the final short step, the divergence check and the trigonometric recurrence
-  (``np.cos``/``np.sin`` per harmonic instead), and with the dense mean stiffness ``D_0`` where
-  the kernel uses its diagonal (modal coordinates; off-diagonal round-off below 1e-14);
+  out-of-balance force from the step equation -- the arithmetic of the general kernel without
+  the outputs, the final short step, the divergence check and the trigonometric recurrence
+  (``np.cos``/``np.sin`` per harmonic instead), and with the dense mean stiffness ``D_0``;
 * ``bare_dense_lu``: the textbook step: the full forcing stack, ``J(tau)`` formed and
   factorised every step, the out-of-balance force recomputed from the new state;
 
-and the ratios (kernel / bare, python / kernel), with the largest difference of the order-1
-tracks of the two engines relative to their peak (and the machine's load average).
+the ratios (now / before, kernel / bare); the largest difference of the order 1..3 tracks of
+the two paths relative to each track's peak; and with ``--reference`` (default on) each
+path's order 1..3 track error against a run at 512 steps per mesh period (the accuracy the
+run-up has). Also the machine's load average before and after.
 
 Output: ``benchmarks/results/runup.json``. Usage:
-``python benchmarks/runup.py [--duration 0.5] [--repeats 1]``
+``python benchmarks/runup.py [--duration 0.5] [--repeats 3] [--python] [--no-reference]``
 """
 
 from __future__ import annotations
@@ -222,18 +225,32 @@ def bare_loop(n_steps, h, omega0, alpha, x, v, a, M, C, k_orders, D, U, Kc, V, F
 CPU = {}
 
 
-def best_of(fn, repeats, key=None):
-    """Best wall time of ``repeats`` calls (the CPU time of that call in ``CPU[key]``)."""
-    best, out = np.inf, None
-    for _ in range(repeats):
-        t0, c0 = time.perf_counter(), time.process_time()
-        out = fn()
-        wall = time.perf_counter() - t0
-        if wall < best:
-            best = wall
-            if key is not None:
-                CPU[key] = time.process_time() - c0
-    return best, out
+def timed(fn):
+    """``(cpu, wall, result)`` of one call."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    out = fn()
+    return time.process_time() - c0, time.perf_counter() - t0, out
+
+
+class before_this_round:
+    """Context: the run-up as it was before this round (general kernel, no slicing memo)."""
+
+    def __enter__(self):
+        import gearsim.elements.mesh.time_varying as tv
+        import solvers.ode.sweep_kernel as sk
+        self.sk, self.tv = sk, tv
+        self.key = tv.TimeVaryingMesh._slicing_key
+        sk.DIAGONAL_LOW_RANK = False
+        tv.TimeVaryingMesh._slicing_key = lambda *a: None
+        return self
+
+    def __exit__(self, *exc):
+        self.sk.DIAGONAL_LOW_RANK = True
+        self.tv.TimeVaryingMesh._slicing_key = self.key
+
+
+def _range(xs):
+    return {"min": float(min(xs)), "max": float(max(xs)), "all": [float(x) for x in xs]}
 
 
 def main(argv=None):
@@ -244,27 +261,50 @@ def main(argv=None):
     ap.add_argument("--to", dest="speed_to", type=float, default=30000.0, help="rpm")
     ap.add_argument("--duration", type=float, default=0.5, help="s")
     ap.add_argument("--damping", type=float, default=0.02)
-    ap.add_argument("--repeats", type=int, default=1)
-    ap.add_argument("--skip-python", action="store_true",
-                    help="leave out the (slow) python engine")
+    ap.add_argument("--repeats", type=int, default=3, help="alternated rounds")
+    ap.add_argument("--python", action="store_true",
+                    help="also time the (slow) python engine once")
+    ap.add_argument("--no-reference", dest="reference", action="store_false",
+                    help="leave out the 512-steps-per-period reference run")
     ap.add_argument("--out", default=str(root / "benchmarks" / "results" / "runup.json"))
     args = ap.parse_args(argv)
+    load0 = os.getloadavg()
     model = gearsim.load(args.case)
     args_r = (f"{args.speed_from} rpm", f"{args.speed_to} rpm", f"{args.duration} s")
     kw = {"damping": args.damping, "progress": False}
-    # warm-up (compilation) on a short ramp
-    for eng in ("kernel", "python"):
-        model.runup(args_r[0], f"{args.speed_from * 1.05} rpm", "0.005 s", engine=eng, **kw)
+    short = (args_r[0], f"{args.speed_from * 1.05} rpm", "0.005 s")
+    model.runup(*short, **kw)                      # warm-up (compilation, caches)
+    with before_this_round():
+        model.runup(*short, **kw)
     res = {"case": Path(args.case).name, "speed_from_rpm": args.speed_from,
            "speed_to_rpm": args.speed_to, "duration_s": args.duration,
-           "damping": args.damping, "engines": {}, "bare": {}}
+           "damping": args.damping, "repeats": args.repeats, "whole_call": {}, "bare": {}}
+    runs = {"now": [], "before": []}
     results = {}
-    for eng in ("kernel",) + (() if args.skip_python else ("python",)):
-        wall, r = best_of(lambda: model.runup(*args_r, engine=eng, **kw), args.repeats, eng)
-        results[eng] = r
-        res["engines"][eng] = {"wall_s": wall, "cpu_s": CPU[eng], "blocks": int(r.speed.size)}
+    for _ in range(args.repeats):                  # alternated: now, before, now, ...
+        for name in ("now", "before"):
+            if name == "now":
+                c, w, r = timed(lambda: model.runup(*args_r, **kw))
+            else:
+                with before_this_round():
+                    c, w, r = timed(lambda: model.runup(*args_r, **kw))
+            runs[name].append((c, w))
+            results[name] = r
+    for name, v in runs.items():
+        res["whole_call"][name] = {"cpu_s": _range([c for c, _ in v]),
+                                   "wall_s": _range([w for _, w in v]),
+                                   "blocks": int(results[name].speed.size)}
+    res["whole_call"]["ratio_now_over_before_cpu"] = _range(
+        [a[0] / b[0] for a, b in zip(runs["now"], runs["before"])])
+    res["whole_call"]["ratio_now_over_before_wall"] = _range(
+        [a[1] / b[1] for a, b in zip(runs["now"], runs["before"])])
+    if args.python:
+        c, w, r = timed(lambda: model.runup(*args_r, engine="python", **kw))
+        results["python"] = r
+        res["whole_call"]["python"] = {"cpu_s": c, "wall_s": w}
     # the same system and step as the run-up
     from gearsim.assembly.reduction import gear_system
+    import solvers.ode.sweep_kernel as sk
     m2 = model.with_damping(args.damping)
     w0 = args.speed_from / RPM
     gs = gear_system(m2.lti, w0, None)
@@ -274,17 +314,26 @@ def main(argv=None):
     n_steps = int(np.floor(args.duration / h * (1 + 1e-12)))
     alpha = (om1 - om0) / args.duration
     params = np.array(coefficients(0.9))
-    # time the integration alone (no start) of the kernel: one chunk over the whole ramp
-    from solvers.ode.sweep_kernel import sweep_integrate
+    # the integration alone: one kernel call over the whole ramp, both kernels alternated
     x0 = cs.static_state()
     t_out = np.linspace(0, args.duration, 4001)
     B = np.atleast_2d(cs.system.outputs[f"dte:{gs.meshes[0]}"])
-    sweep_integrate(cs, om0, alpha, 0.0, 1e-4, x0, np.zeros(cs.n), h, t_out[:1], B)
-    t_k, _ = best_of(lambda: sweep_integrate(cs, om0, alpha, 0.0, args.duration, x0,
-                                             np.zeros(cs.n), h, t_out, B), args.repeats, "k")
-    res["engines"]["kernel"]["integration_only_s"] = t_k
-    res["engines"]["kernel"]["us_per_step"] = 1e6 * t_k / n_steps
-    res["engines"]["kernel"]["us_per_step_cpu"] = 1e6 * CPU["k"] / n_steps
+    integ = {"now": [], "before": []}
+    for _ in range(args.repeats):
+        for name in ("now", "before"):
+            sk.DIAGONAL_LOW_RANK = name == "now"
+            try:
+                c, w, _ = timed(lambda: sk.sweep_integrate(cs, om0, alpha, 0.0, args.duration,
+                                                           x0, np.zeros(cs.n), h, t_out, B))
+            finally:
+                sk.DIAGONAL_LOW_RANK = True
+            integ[name].append((c, w))
+    res["integration"] = {"steps": n_steps, "structured_kernel": sk.diagonal_low_rank(cs)
+                          is not None}
+    for name, v in integ.items():
+        res["integration"][name] = {
+            "us_per_step_cpu": _range([1e6 * c / n_steps for c, _ in v]),
+            "us_per_step_wall": _range([1e6 * w / n_steps for _, w in v])}
     from solvers.ode.sweep_kernel import forcing_factors
     Gf, Qf = forcing_factors(cs.F_stack)
     assert np.array_equal(cs.M, np.eye(cs.n))
@@ -295,37 +344,47 @@ def main(argv=None):
                              cs.F_stack, Gf, Qf, params, dense)
         bare_loop(10, h, om0, alpha, x0.copy(), np.zeros(cs.n), np.zeros(cs.n), cs.M, cs.C,
                   cs.k_orders, cs.D, cs.U, cs.Kc, cs.V, cs.F_stack, Gf, Qf, params, dense)
-        t_b, _ = best_of(go, args.repeats, name)
-        res["bare"][name] = {"wall_s": t_b, "us_per_step": 1e6 * t_b / n_steps,
-                             "us_per_step_cpu": 1e6 * CPU[name] / n_steps}
-    for eng, d in res["engines"].items():
-        d["us_per_step_whole_runup"] = 1e6 * d["wall_s"] / n_steps
-    k = res["engines"]["kernel"]
-    res["n_modes"] = int(cs.n)
-    res["steps"] = n_steps
-    res["step_s"] = h
+        v = [timed(go)[:2] for _ in range(args.repeats)]
+        res["bare"][name] = {"us_per_step_cpu": _range([1e6 * c / n_steps for c, _ in v]),
+                             "us_per_step_wall": _range([1e6 * w / n_steps for _, w in v])}
+    now_c = res["integration"]["now"]["us_per_step_cpu"]["min"]
     res["ratios"] = {
-        "kernel_integration_over_bare_woodbury": k["us_per_step"]
-        / res["bare"]["bare_woodbury"]["us_per_step"],
-        "kernel_integration_over_bare_woodbury_cpu": k["us_per_step_cpu"]
-        / res["bare"]["bare_woodbury"]["us_per_step_cpu"],
-        "kernel_integration_over_bare_dense_lu": k["us_per_step"]
-        / res["bare"]["bare_dense_lu"]["us_per_step"],
-        "kernel_whole_runup_over_bare_woodbury": k["wall_s"]
-        / res["bare"]["bare_woodbury"]["wall_s"]}
+        "integration_now_over_before_cpu": now_c
+        / res["integration"]["before"]["us_per_step_cpu"]["min"],
+        "integration_now_over_bare_woodbury_cpu": now_c
+        / res["bare"]["bare_woodbury"]["us_per_step_cpu"]["min"],
+        "integration_now_over_bare_dense_lu_cpu": now_c
+        / res["bare"]["bare_dense_lu"]["us_per_step_cpu"]["min"],
+        "whole_call_now_over_before_cpu_best": res["whole_call"]["now"]["cpu_s"]["min"]
+        / res["whole_call"]["before"]["cpu_s"]["min"]}
+    orders = (1, 2, 3)
+    mesh = gs.meshes[0]
+
+    def tracks(r):
+        return np.array([r.amplitude(mesh, k) for k in orders])
+
+    a, b = tracks(results["now"]), tracks(results["before"])
+    res["track_difference_now_vs_before"] = {
+        f"order{k}": float(np.max(np.abs(a[i] - b[i])) / np.max(b[i]))
+        for i, k in enumerate(orders)}
     if "python" in results:
-        res["ratios"]["python_over_kernel_whole_runup"] = \
-            res["engines"]["python"]["wall_s"] / k["wall_s"]
-        res["ratios"]["python_over_kernel_whole_runup_cpu"] = \
-            res["engines"]["python"]["cpu_s"] / k["cpu_s"]
-        a = results["kernel"].amplitude(gs.meshes[0], 1)
-        b = results["python"].amplitude(gs.meshes[0], 1)
-        res["order1_track_max_rel_difference"] = float(np.max(np.abs(a - b)) / np.max(b))
-    res["machine"] = {"note": "wall and CPU (process) time; on a shared, loaded machine read "
-                              "the CPU figures",
+        p = tracks(results["python"])
+        res["track_difference_python_vs_now"] = {
+            f"order{k}": float(np.max(np.abs(a[i] - p[i])) / np.max(p[i]))
+            for i, k in enumerate(orders)}
+    if args.reference:
+        ref = model.runup(*args_r, steps_per_period=512, **kw)
+        rf = tracks(ref)
+        res["track_error_vs_512_steps_per_period"] = {
+            name: {f"order{k}": float(np.max(np.abs(t[i] - rf[i])) / np.max(rf[i]))
+                   for i, k in enumerate(orders)}
+            for name, t in (("now", a), ("before", b))}
+    res["machine"] = {"note": "CPU (process) and wall time; on a shared, loaded machine read "
+                              "the CPU figures and the ratios of alternated runs",
                       "platform": platform.platform(), "processor": platform.processor(),
                       "cpu_count": os.cpu_count(), "python": platform.python_version(),
-                      "load_average_1min": os.getloadavg()[0]}
+                      "load_average_before": list(load0),
+                      "load_average_after": list(os.getloadavg())}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(res, indent=2) + "\n")
     print(json.dumps(res, indent=2))
