@@ -160,6 +160,8 @@ class Model:
 
         This is the one meaning of ``damping`` in every analysis: the modal damping ratio on
         every elastic mode, replacing the case's; the mesh damping of eq. 35 is unchanged.
+        The damped model is built once per ratio (the last four are kept), so repeated
+        analyses with the same ``damping`` share its case and its assembled LTI model.
         """
         if damping is None:
             return self
@@ -169,7 +171,17 @@ class Model:
             raise CaseError(f"damping = {damping!r}: a modal damping ratio in [0, 1)")
         if zeta == self.case.modal_damping_ratio:
             return self
-        return self.with_changes({"damping.modal_ratio": zeta})
+        # the damped model (its case read once, its LTI model built once) is kept for the
+        # next analysis asking for the same ratio (a sweep or run-up per call otherwise
+        # re-reads the case and rebuilds the assembly); the last few ratios
+        memo = self.__dict__.setdefault("_damped", {})
+        got = memo.get(float(zeta))
+        if got is None:
+            got = self.with_changes({"damping.modal_ratio": zeta})
+            if len(memo) >= 4:
+                memo.pop(next(iter(memo)))
+            memo[float(zeta)] = got
+        return got
 
     def rigid(self) -> "Model":
         """The same model with every gear body rigid (6 coordinates each; paper Table 5)."""

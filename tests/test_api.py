@@ -51,6 +51,8 @@ def test_damping_is_the_modal_ratio_everywhere():
     b = m.with_changes({"damping.modal_ratio": 0.03})
     assert a.case == b.case and a.case.modal_damping_ratio == 0.03
     assert m.with_damping(None) is m
+    assert m.with_damping(0.03) is a and m.with_damping("0.03") is a   # read once per ratio
+    assert m.with_damping(0.04).case.modal_damping_ratio == 0.04
     kw = dict(max_frequency="20 kHz", progress=False)
     d1 = m.dte("3000 rpm", "150 N*m", damping=0.03, **kw)
     d2 = b.dte("3000 rpm", "150 N*m", **kw)
