@@ -1,7 +1,8 @@
 """Run-up: the fused kernel (``engine="kernel"``, :mod:`solvers.ode.sweep_kernel`) as it is
 now against the same call before this round (the general kernel ``sweep_advance`` with the
-dense damping and mean-step inverse, and the mesh slicing redone for the damped model: the
-"before" path, ``DIAGONAL_LOW_RANK = False`` and no slicing memo), alternated in one run, and
+dense damping and mean-step inverse, the damped model read again and its mesh slicing redone
+at every call: the "before" path, ``DIAGONAL_LOW_RANK = False``, no slicing memo, no damped
+model memo), alternated in one run, and
 against a bare numba loop of the same generalized-alpha step on the same matrices.
 
 Case: ``cases/spur_pair_involute.toml`` (11 modes), 2 % modal damping, ``--from`` 2000 ->
@@ -233,11 +234,16 @@ def timed(fn):
 
 
 class before_this_round:
-    """Context: the run-up as it was before this round (general kernel, no slicing memo)."""
+    """Context: the run-up of ``model`` as it was before this round (general kernel, no
+    slicing memo, the damped model read again)."""
+
+    def __init__(self, model):
+        self.model = model
 
     def __enter__(self):
         import gearsim.elements.mesh.time_varying as tv
         import solvers.ode.sweep_kernel as sk
+        self.model.__dict__.pop("_damped", None)
         self.sk, self.tv = sk, tv
         self.key = tv.TimeVaryingMesh._slicing_key
         sk.DIAGONAL_LOW_RANK = False
@@ -245,6 +251,7 @@ class before_this_round:
         return self
 
     def __exit__(self, *exc):
+        self.model.__dict__.pop("_damped", None)
         self.sk.DIAGONAL_LOW_RANK = True
         self.tv.TimeVaryingMesh._slicing_key = self.key
 
@@ -274,7 +281,7 @@ def main(argv=None):
     kw = {"damping": args.damping, "progress": False}
     short = (args_r[0], f"{args.speed_from * 1.05} rpm", "0.005 s")
     model.runup(*short, **kw)                      # warm-up (compilation, caches)
-    with before_this_round():
+    with before_this_round(model):
         model.runup(*short, **kw)
     res = {"case": Path(args.case).name, "speed_from_rpm": args.speed_from,
            "speed_to_rpm": args.speed_to, "duration_s": args.duration,
@@ -286,7 +293,7 @@ def main(argv=None):
             if name == "now":
                 c, w, r = timed(lambda: model.runup(*args_r, **kw))
             else:
-                with before_this_round():
+                with before_this_round(model):
                     c, w, r = timed(lambda: model.runup(*args_r, **kw))
             runs[name].append((c, w))
             results[name] = r
