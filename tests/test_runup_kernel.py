@@ -175,3 +175,36 @@ def test_fourier_table_pass_equals_the_weighted_sums(r, q, kf):
         sk._forcing(wf, Gf, Qf, np.empty(kf), F0)
         np.testing.assert_allclose(W, W0, rtol=0, atol=1e-13 * np.abs(W0).max())
         np.testing.assert_allclose(F, F0, rtol=0, atol=1e-13 * np.abs(F0).max())
+
+
+def test_structured_kernel_reports_a_growing_response(model):
+    """Negative damping (the spur pair's C negated: every mode grows as exp(zeta omega t)):
+    the structured kernel stops at max_norm with IntegrationFailed naming the time, like the
+    general one, and both stop in the same step."""
+    import copy
+
+    import solvers.ode.sweep_kernel as sk
+    from gearsim.assembly.reduction import gear_system
+    from solvers.ode import compile_system
+    from solvers.ode.trajectory import IntegrationFailed
+    w0 = 8000 / 60 * 2 * math.pi
+    gs = gear_system(model.lti, w0, None)
+    cs = copy.copy(compile_system(gs.at_speed(w0)))
+    cs.C = -np.asarray(cs.C)
+    assert sk.diagonal_low_rank(cs) is not None
+    om0 = gs.base_omega(w0)
+    h = 2 * math.pi / om0 / 64
+    x0 = cs.static_state()
+    v0 = np.full(cs.n, 1e-3 * np.abs(x0).max() * om0)
+    at = {}
+    for flag in (True, False):
+        sk.DIAGONAL_LOW_RANK = flag
+        try:
+            with pytest.raises(IntegrationFailed, match="run-up kernel failed") as exc:
+                sk.sweep_integrate(cs, om0, 0.0, 0.0, 0.5, x0, v0, h, np.zeros(0),
+                                   np.zeros((0, cs.n)), max_norm=10 * np.abs(x0).max())
+        finally:
+            sk.DIAGONAL_LOW_RANK = True
+        at[flag] = exc.value.t
+        assert 0.0 < exc.value.t < 0.5
+    assert at[True] == at[False]
