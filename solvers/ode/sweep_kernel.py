@@ -23,6 +23,14 @@ The step grid is that of the newmark backend for a span ``[t0, t1]``: ``t0 + i h
 ``i <= floor((t1 - t0) / h)``, then one shorter step to ``t1``. The acceleration at ``t0`` is the
 consistent one (as the backend restarts). Outputs ``Y[p] = B x(t_out[p])`` come from the cubic
 Hermite interpolant of each step, as in the backend.
+
+Structured systems (:func:`sweep_advance_dlr`, chosen by :func:`sweep_integrate` where
+:func:`diagonal_low_rank` finds the structure): ``M = I``, a diagonal ``D_0`` and a damping
+``C = diag(c) + U C_c V^T`` in the span of the low-rank factors (modal coordinates with modal
+damping and a damping proportional to the periodic stiffness) make the step matrix diagonal
+plus low rank, so the Woodbury solve is about a diagonal and every product is ``O(n r)``; the
+low-rank core and the forcing factor are summed as Fourier series in one recurrence pass
+(:func:`fourier_table`). Same step, same results to round-off.
 """
 
 from __future__ import annotations
@@ -485,8 +493,8 @@ def sweep_advance_dlr(t0, t1, h, omega0, alpha, x, v, k0, cd, UT, VT, Cc, tab, G
                       t_out, Bout, Y, max_norm, info):
     """:func:`sweep_advance` for ``M = I``, a diagonal mean stiffness ``D_0 = diag(k0)`` and a
     damping matrix ``C = diag(cd) + U Cc V^T`` in the span of the low-rank stiffness factors
-    (modal damping on the mean modes plus a damping proportional to the mesh stiffness, as in
-    modal coordinates): ``J(tau) = Lambda + U (c_k W(tau) + c_c Cc) V^T`` with ``Lambda``
+    (modal damping on the mean modes plus a damping proportional to the periodic low-rank
+    stiffness, as in modal coordinates): ``J(tau) = Lambda + U (c_k W(tau) + c_c Cc) V^T`` with ``Lambda``
     diagonal, so the step is the Woodbury solve about ``Lambda`` and the forces are ``O(n r)``
     (against ``O(n^2)`` for the dense ``C`` and ``D_0^-1``). The core ``W(tau)`` (``r q``
     entries) and the forcing factor ``g(tau) = Qf w(tau)`` (``F = Gf g``) are Fourier series
