@@ -109,6 +109,13 @@ class Model:
         self.case = load_case_dict(raw, path)
         self._lti = None
 
+    def __getstate__(self):
+        """Pickled without the damped-model memo of :meth:`with_damping` (a cache, rebuilt
+        where needed: a sweep's workers get the model alone)."""
+        state = dict(self.__dict__)
+        state.pop("_damped", None)
+        return state
+
     # ------------------------------------------------------------------ the case
     @property
     def name(self) -> str:

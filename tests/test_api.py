@@ -53,6 +53,8 @@ def test_damping_is_the_modal_ratio_everywhere():
     assert m.with_damping(None) is m
     assert m.with_damping(0.03) is a and m.with_damping("0.03") is a   # read once per ratio
     assert m.with_damping(0.04).case.modal_damping_ratio == 0.04
+    import pickle
+    assert "_damped" not in pickle.loads(pickle.dumps(m)).__dict__     # a cache, not sent
     kw = dict(max_frequency="20 kHz", progress=False)
     d1 = m.dte("3000 rpm", "150 N*m", damping=0.03, **kw)
     d2 = b.dte("3000 rpm", "150 N*m", **kw)
