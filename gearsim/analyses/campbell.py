@@ -39,6 +39,22 @@ spinning rigid blanks are not in the paper's model and are left out. Rigid gears
 the switch changes nothing. Bodies with holes, incomplete pairs (even ``n_circumferential``),
 ring or FE bodies are refused with the reason.
 
+**Planetary sets** (``frame_terms``, default: as the case's ``carrier_frame_terms``): the
+members of a set are modelled in the frame of its carrier (docs/planetary.md), so at input
+speed ``w`` the Coriolis ``w G_frame`` (skew) and the centripetal ``-w^2 M_frame`` enter
+(:func:`gearsim.assembly.lti.carrier_frame_matrices`; Lin & Parker 1999, eq. 1), as in the
+DTE, run-up, HB sweep and stability chart:
+
+.. math:: M \ddot x + w G_{frame} \dot x + (K - w^2 M_{frame}) x = 0 .
+
+The rigid rotation of the set lies in the null space of both, so the elastic modes at rest
+carry the problem exactly (:class:`GyroscopicModes`); a plate body's rotation terms, if
+asked, add to both. The degenerate translational pairs split into a forward and a backward
+whirl, the rotational modes stay simple and the planet modes keep their multiplicity ``N - 3``
+(Cooley & Parker 2012, "Vibration properties of high-speed planetary gears with gyroscopic
+effects", J. Vib. Acoust. 134, 061014); at rest each degenerate pair is turned to the limits
+of the whirling modes (first-order perturbation) so that tracking starts continuous.
+
 Tracking: at each speed the modes are matched to the previous speed's by the largest total MAC
 (Hungarian assignment on the mass-weighted ``MAC = |a^H M b|^2 / ((a^H M a)(b^H M b))`` of
 the displacement parts); where
@@ -217,6 +233,12 @@ def speed_modes(model, speed: float, W0=None, free=None):
     W = float(speed) * W0[np.ix_(free, free)]
     G = W.T @ M - M @ W
     Keff = K - W.T @ M @ W
+    return _state_space_modes(M, G, Keff)
+
+
+def _state_space_modes(M, G, Keff):
+    """Frequencies [Hz] and shapes of ``M x'' + G x' + Keff x = 0`` (first-order form), one of
+    each conjugate pair, the zero (rigid-body) eigenvalues left out."""
     n = M.shape[0]
     Minv = np.linalg.inv(M)
     A = np.zeros((2 * n, 2 * n))
@@ -229,6 +251,144 @@ def speed_modes(model, speed: float, W0=None, free=None):
     lam, V = lam[sel], V[:n, sel]
     order = np.argsort(np.abs(lam.imag))
     return np.abs(lam.imag[order]) / (2 * math.pi), V[:, order]
+
+
+def frame_matrices(lti, frame_terms=None):
+    """The carrier-frame terms of the planetary sets per unit input speed, ``(G_frame,
+    M_frame)`` (:func:`gearsim.assembly.lti.carrier_frame_matrices`: Coriolis ``w G_frame``,
+    centripetal ``-w^2 M_frame`` at input speed ``w``), or ``(None, None)``.
+
+    ``frame_terms``: ``None`` follows the case (``planetary[].carrier_frame_terms``), ``False``
+    leaves them out, ``True`` takes them for every set (refused without a turning carrier).
+    """
+    if frame_terms is None:
+        return lti.G_frame, lti.M_frame
+    if not isinstance(frame_terms, (bool, np.bool_)):
+        raise CaseError(f"frame_terms = {frame_terms!r}: True, False or None (follow the case's "
+                        f"planetary[].carrier_frame_terms)")
+    if not frame_terms:
+        return None, None
+    import dataclasses
+    from gearsim.assembly.lti import carrier_frame_matrices
+    case = lti.case
+    on = dataclasses.replace(case, planetary=type(case.planetary)(
+        dataclasses.replace(ps, carrier_frame_terms=True) for ps in case.planetary))
+    G, Mf = carrier_frame_matrices(on, lti.bodies, lti.offsets, lti.n_dof)
+    if G is None:
+        raise CaseError("frame_terms = True: the model has no planetary set whose carrier "
+                        "turns, so there are no carrier-frame terms; leave frame_terms out")
+    return G, Mf
+
+
+@dataclass
+class GyroscopicModes:
+    """The speed-dependent eigenproblem ``M x'' + w G1 x' + (K - w^2 K2) x = 0`` projected on
+    the elastic modes at rest (mass-normalised ``Phi``, ``Phi^T K Phi = diag(omega0^2)``), ``w``
+    the input speed [rad/s].
+
+    With the carrier-frame terms ``G1 = G_frame`` (skew) and ``K2 = M_frame``, plus for turning
+    plate bodies ``W0^T M - M W0`` and ``W0^T M W0`` (module docstring). The projection is exact
+    when the rigid-body modes at rest lie in the null space of ``K``, ``G1`` and ``K2`` (checked
+    by :func:`gyroscopic_modes`): a rigid rotation of a planetary set stores no energy in the
+    carrier frame (:func:`gearsim.assembly.lti.carrier_frame_matrices`), so it decouples and the
+    elastic coordinates carry the whole problem.
+
+    At ``w = 0`` the degenerate eigenspaces (the translational pairs of a planetary set) are
+    split by first-order perturbation theory: in each cluster of equal ``omega0`` the basis is
+    the eigenvectors of the Hermitian ``i Phi_c^T G1 Phi_c``, the limits ``w -> 0`` of the
+    forward and backward whirling modes, so that tracking by MAC is continuous from rest.
+    """
+
+    Phi: np.ndarray          # (n_free, n_e)
+    omega0: np.ndarray       # (n_e,) rad/s
+    G1: np.ndarray           # (n_e, n_e) skew, per unit speed
+    K2: np.ndarray           # (n_e, n_e) symmetric, per unit speed squared
+
+    def __call__(self, speed: float):
+        """Frequencies [Hz] (ascending) and shapes (free coordinates) at input speed [rad/s].
+
+        A divergence (a real pair of eigenvalues, far beyond the speeds of gears) shows as a
+        frequency 0; a flutter pair as two modes of one frequency."""
+        w = float(speed)
+        n = self.omega0.size
+        if w == 0.0:
+            return self.omega0 / (2 * math.pi), (self.Phi @ self.rest_basis()).astype(complex)
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -(np.diag(self.omega0 ** 2) - w * w * self.K2)
+        A[n:, n:] = -w * self.G1
+        lam, V = np.linalg.eig(A)
+        pick = np.argsort(-lam.imag, kind="stable")[:n]     # one of each pair / quadruple
+        lam, V = lam[pick], V[:n, pick]
+        order = np.argsort(np.abs(lam.imag), kind="stable")
+        f, V = np.abs(lam.imag[order]), V[:, order]
+        for k, j in _clusters(f):
+            V[:, k:j] = _canonical_basis(V[:, k:j])
+        return f / (2 * math.pi), self.Phi @ V
+
+    def rest_basis(self) -> np.ndarray:
+        """(n_e, n_e) complex basis of the modal coordinates at rest: the identity, turned in
+        each cluster of equal frequencies to the eigenvectors of ``i G1`` restricted to it
+        (left as it is where ``G1`` does not act on the cluster: modes that stay degenerate)."""
+        n = self.omega0.size
+        B = np.eye(n, dtype=complex)
+        scale = max(float(np.abs(self.G1).max()), 1e-300)
+        for k, j in _clusters(self.omega0):
+            H = 1j * self.G1[k:j, k:j]
+            if np.abs(H).max() > 1e-9 * scale:
+                _mu, U = np.linalg.eigh(0.5 * (H + H.conj().T))
+                B[k:j, k:j] = U
+        return B
+
+
+def _clusters(values, rtol: float = 1e-7):
+    """``[(k, j)]``: runs ``values[k:j]`` (ascending) of two or more equal values."""
+    out, k, n = [], 0, len(values)
+    while k < n:
+        j = k + 1
+        while j < n and values[j] - values[k] <= rtol * max(values[k], 1e-300):
+            j += 1
+        if j - k > 1:
+            out.append((k, j))
+        k = j
+    return out
+
+
+def _canonical_basis(V: np.ndarray) -> np.ndarray:
+    """An orthonormal basis of the span of ``V`` (modal coordinates) that does not depend on
+    how the eigen-solver picked it: the projections of the unit vectors that the span holds
+    best (pivoted QR), orthonormalised, so that a degenerate eigenspace that does not change
+    with the speed keeps its basis and MAC tracking follows it."""
+    import scipy.linalg
+    Q, _ = np.linalg.qr(V)
+    _, _, piv = scipy.linalg.qr(Q.conj().T, pivoting=True)
+    B = Q @ Q.conj().T[:, np.sort(piv[:V.shape[1]])]
+    B, _ = np.linalg.qr(B)
+    return B
+
+
+def gyroscopic_modes(lti, free, G1_full, K2_full, tol: float = 1e-9):
+    """:class:`GyroscopicModes` of the full-coordinate ``G1``, ``K2`` (per unit input speed), or
+    ``None`` where the rigid-body modes at rest do not lie in their null space (the projection
+    would not be exact: :func:`_state_space_modes` on all coordinates is used then)."""
+    from solvers.eigen import undamped_modes
+    K = lti.stiffness()[np.ix_(free, free)]
+    M = lti.M[np.ix_(free, free)]
+    G1 = G1_full[np.ix_(free, free)]
+    K2 = K2_full[np.ix_(free, free)]
+    modes = undamped_modes(K, M)
+    keep = modes.omega > 0
+    U = modes.shapes[:, ~keep]
+    if U.size:
+        for X in (G1, K2):
+            scale = max(float(np.abs(X).max()), 1e-300) * float(np.abs(U).max())
+            if np.abs(X @ U).max() > tol * scale:
+                return None
+    Phi = modes.shapes[:, keep]
+    Phi = Phi / np.sqrt(np.einsum("ij,ij->j", Phi, M @ Phi))
+    Gp = Phi.T @ G1 @ Phi
+    Kp = Phi.T @ K2 @ Phi
+    return GyroscopicModes(Phi, modes.omega[keep], 0.5 * (Gp - Gp.T), 0.5 * (Kp + Kp.T))
 
 
 def mac(a: np.ndarray, b: np.ndarray, metric: np.ndarray | None = None) -> np.ndarray:
@@ -346,6 +506,9 @@ class CampbellDiagram(Result):
     lines : list of OrderLine
     crossings : list of Crossing
     rotation_terms : bool
+    frame_terms : bool
+        The carrier-frame (Coriolis, centripetal) terms of planetary sets were in
+        (``carrier_frame_terms`` in the dataset's attributes).
     """
 
     kind = "campbell"
@@ -359,6 +522,7 @@ class CampbellDiagram(Result):
     lines: list
     crossings: list = field(default_factory=list)
     rotation_terms: bool = False
+    frame_terms: bool = False
 
     # ------------------------------------------------------------ Result protocol
     def to_dataset(self):
@@ -395,6 +559,7 @@ class CampbellDiagram(Result):
                     "mode": ("mode", np.asarray(self.mode_numbers, dtype=int))},
             attrs={"gearsim_result": self.kind, "case_name": self.case_name,
                    "rotation_terms": int(bool(self.rotation_terms)),
+                   "carrier_frame_terms": int(bool(self.frame_terms)),
                    "sweep_dims": json.dumps(["speed"])})
         return ds
 
@@ -411,11 +576,13 @@ class CampbellDiagram(Result):
                    np.asarray(ds["natural_frequency"].values, float),
                    np.asarray(ds["mode"].values, int), [str(x) for x in ds["mode_label"].values],
                    np.asarray(ds["min_mac"].values, float), lines, crossings,
-                   bool(int(ds.attrs.get("rotation_terms", 0))))
+                   bool(int(ds.attrs.get("rotation_terms", 0))),
+                   bool(int(ds.attrs.get("carrier_frame_terms", 0))))
 
     def summary(self) -> dict:
         """Speed range [rad/s], tracked modes, order lines and crossings (SI)."""
         return {"case": self.case_name, "rotation_terms": self.rotation_terms,
+                "carrier_frame_terms": self.frame_terms,
                 "n_speeds": int(self.speed.size),
                 "speed_min_rad_s": float(self.speed[0]), "speed_max_rad_s": float(self.speed[-1]),
                 "n_modes": int(len(self.mode_numbers)), "n_crossings": len(self.crossings),
@@ -455,7 +622,10 @@ class CampbellDiagram(Result):
         ax.set_xlabel("input speed [rpm]")
         ax.set_ylabel("frequency [Hz]")
         ax.grid(alpha=0.25)
-        what = "rotation terms (stationary frame)" if self.rotation_terms else "LTI modes"
+        what = ", ".join(w for w, on in (("rotation terms (stationary frame)",
+                                          self.rotation_terms),
+                                         ("carrier-frame terms", self.frame_terms)) if on) \
+            or "LTI modes"
         ax.set_title(title or f"{self.case_name}: Campbell diagram ({what}; o: crossings)",
                      fontsize=9)
         return ax
@@ -494,13 +664,26 @@ def _lti_index(model, V, Mf, free) -> np.ndarray:
     return out
 
 
-def _refiner(solve, shapes, speed, n_modes, Mf):
+def _refiner(solve, shapes, speed, n_modes, Mf, freq=None):
     """``refine(j, a, line, guess)``: the crossing of tracked mode ``j`` with ``line`` between
     grid speeds ``a`` and ``a + 1`` by Brent's method on the mode of largest MAC with its shape
-    at ``a`` (speed-dependent frequencies)."""
+    at ``a`` (speed-dependent frequencies). Lines of equal slope (the meshes of one planetary
+    set) are refined once; with ``freq`` (the tracked frequencies) a mode whose frequency is
+    the same at both ends (one the speed terms do not reach) keeps the interpolated crossing,
+    exact for it."""
     from scipy.optimize import brentq
+    done = {}
 
     def refine(j, a, ln, guess):
+        key = (j, a, ln.slope)
+        if key not in done:
+            if freq is not None and abs(freq[a, j] - freq[a + 1, j]) <= 1e-12 * freq[a, j]:
+                done[key] = guess
+            else:
+                done[key] = _refine(j, a, ln, guess)
+        return done[key]
+
+    def _refine(j, a, ln, guess):
         ref = shapes[a][:, j:j + 1]
 
         def g(n):
@@ -528,8 +711,8 @@ def campbell_speeds(speed, n_default: int = DEFAULT_SPEED_POINTS) -> np.ndarray:
 
 
 def campbell(model, speed, *, orders=DEFAULT_ORDERS, n_modes: int | None = None,
-             rotation_terms: bool = False, rigid: bool = False, mac_min: float = 0.8,
-             progress=None) -> CampbellDiagram:
+             rotation_terms: bool = False, frame_terms: bool | None = None,
+             rigid: bool = False, mac_min: float = 0.8, progress=None) -> CampbellDiagram:
     """Campbell diagram: natural frequencies against input speed, order lines, crossings.
 
     Parameters
@@ -545,6 +728,12 @@ def campbell(model, speed, *, orders=DEFAULT_ORDERS, n_modes: int | None = None,
         at the top speed, at most 30).
     rotation_terms : bool
         Stationary-frame model of the turning flexible plate bodies (module docstring).
+    frame_terms : bool, optional
+        Carrier-frame terms of planetary sets, Coriolis ``w G_frame`` and centripetal
+        ``-w^2 M_frame`` at each input speed ``w`` (module docstring, "Planetary sets"):
+        ``None`` (default) follows the case's ``planetary[].carrier_frame_terms`` as the DTE,
+        run-up, HB sweep and stability chart do; ``False`` draws the diagram at rest (constant
+        frequencies); ``True`` takes them for every set.
     rigid : bool
         Every gear body rigid (``model.rigid()``).
     mac_min : float
@@ -579,6 +768,7 @@ def campbell(model, speed, *, orders=DEFAULT_ORDERS, n_modes: int | None = None,
     W0 = rotation_generator(lti) if rotation_terms else None
     if W0 is not None and not np.any(W0):
         W0 = None  # rigid bodies: nothing turns (identical to the LTI diagram)
+    G_frame, M_frame = frame_matrices(lti, frame_terms)
     free = lti.free_dofs
     f_lti, _ = speed_modes(lti, 0.0, None, free)
     if n_modes is None:
@@ -592,7 +782,25 @@ def campbell(model, speed, *, orders=DEFAULT_ORDERS, n_modes: int | None = None,
     modal = run_modal(lti)
     n_rigid = int(np.sum(modal.frequencies_hz == 0))
 
+    gyro = None
+    if G_frame is not None:
+        # Coriolis and centripetal terms (with the plate bodies' rotation terms, if any): the
+        # elastic modes at rest carry the problem exactly (GyroscopicModes)
+        G1, K2 = G_frame.copy(), M_frame.copy()
+        if W0 is not None:
+            G1 += W0.T @ lti.M - lti.M @ W0
+            K2 += W0.T @ lti.M @ W0
+        gyro = gyroscopic_modes(lti, free, G1, K2)
+        if gyro is None:
+            Mf_, Kf_ = lti.M[np.ix_(free, free)], lti.stiffness()[np.ix_(free, free)]
+            G1f, K2f = G1[np.ix_(free, free)], K2[np.ix_(free, free)]
+
+            def gyro(n):
+                return _state_space_modes(Mf_, n * G1f, Kf_ - n * n * K2f)
+
     def solve(n):
+        if gyro is not None:
+            return gyro(n)
         return speed_modes(lti, n, W0, free)
 
     Mf = lti.M[np.ix_(free, free)]
@@ -601,7 +809,9 @@ def campbell(model, speed, *, orders=DEFAULT_ORDERS, n_modes: int | None = None,
                                           metric=Mf, on_step=lambda: bar.update(1))
     numbers = n_rigid + 1 + _lti_index(lti, shapes[0], Mf, free)
     labels = [modal.labels[k - 1] for k in numbers]
-    refine = _refiner(solve, shapes, speed, int(n_modes), Mf) if W0 is not None else None
+    varies = W0 is not None or gyro is not None
+    refine = (_refiner(solve, shapes, speed, int(n_modes), Mf,
+                       freq if gyro is not None else None) if varies else None)
     crossings = find_crossings(speed, freq, numbers, lines, refine)
     return CampbellDiagram(lti.case.name, speed, freq, numbers, labels, worst, lines,
-                           crossings, bool(rotation_terms))
+                           crossings, bool(rotation_terms), G_frame is not None)

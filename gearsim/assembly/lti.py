@@ -216,8 +216,8 @@ def carrier_frame_matrices(case, bodies, offsets, n):
     J = np.array([[0.0, -1.0], [1.0, 0.0]])
     for ps in sets:
         wc = w[names.index(ps.carrier)]
-        if wc == 0.0:
-            continue
+        if abs(wc) <= 1e-12 * float(np.abs(w).max()):
+            continue        # a held carrier (its solved speed is 0 to round-off)
         for g in (ps.sun, ps.ring, ps.carrier, *ps.planets):
             i = names.index(g)
             m = bodies[i].mass_matrix()[0, 0]

@@ -1,4 +1,5 @@
-"""``gearsim campbell CASE --speed 0:10000rpm [--orders 1,2,3] [--rotation-terms]``: natural
+"""``gearsim campbell CASE --speed 0:10000rpm [--orders 1,2,3] [--rotation-terms]
+[--frame-terms | --no-frame-terms]``: natural
 frequencies against speed with mesh- and shaft-order lines, crossings marked, modes tracked by
 MAC.
 
@@ -8,6 +9,7 @@ without a unit is read in rpm).
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 
@@ -39,6 +41,10 @@ def add_parser(sub):
                    help="turning flexible bodies seen from the stationary mesh (plate bodies "
                         "with complete cos/sin pairs: odd n_circumferential, no holes); rigid "
                         "gears are unchanged")
+    p.add_argument("--frame-terms", action=argparse.BooleanOptionalAction, default=None,
+                   help="planetary sets: the Coriolis and centripetal terms of the carrier frame "
+                        "at each speed (default: as the case's carrier_frame_terms; "
+                        "--no-frame-terms draws the modes at rest)")
     p.add_argument("--modes", type=int, default=None, metavar="N",
                    help="modes followed (default: those below 1.1 x the highest order line, "
                         "at most 30)")
@@ -73,7 +79,8 @@ def run(args) -> int:
     model = gearsim.load(args.case)
     try:
         diagram = model.campbell(speed_text(args.speed), orders=orders, n_modes=args.modes,
-                                 rotation_terms=args.rotation_terms, rigid=args.rigid,
+                                 rotation_terms=args.rotation_terms,
+                                 frame_terms=args.frame_terms, rigid=args.rigid,
                                  mac_min=args.mac_min)
     except CaseError as exc:
         raise flag_names(exc) from None
@@ -91,7 +98,8 @@ def run(args) -> int:
         return 0
     s = diagram.speed / RPM
     print(f"{diagram.case_name}: {diagram.frequencies_hz.shape[1]} modes over {s[0]:g}.."
-          f"{s[-1]:g} rpm ({s.size} speeds){', rotation terms' if diagram.rotation_terms else ''}")
+          f"{s[-1]:g} rpm ({s.size} speeds){', rotation terms' if diagram.rotation_terms else ''}"
+          f"{', carrier-frame terms' if diagram.frame_terms else ''}")
     for j, (m, lab) in enumerate(zip(diagram.mode_numbers, diagram.labels)):
         f = diagram.frequencies_hz[:, j]
         print(f"  mode {m:>3} {lab:<36} {f[0]:10.1f} .. {f[-1]:10.1f} Hz")
