@@ -45,7 +45,7 @@ speed ``w`` the Coriolis ``w G_frame`` (skew) and the centripetal ``-w^2 M_frame
 (:func:`gearsim.assembly.lti.carrier_frame_matrices`; Lin & Parker 1999, eq. 1), as in the
 DTE, run-up, HB sweep and stability chart:
 
-.. math:: M \ddot x + w G_{frame} \dot x + (K - w^2 M_{frame}) x = 0 .
+.. math:: M \\ddot x + w G_{frame} \\dot x + (K - w^2 M_{frame}) x = 0 .
 
 The rigid rotation of the set lies in the null space of both, so the elastic modes at rest
 carry the problem exactly (:class:`GyroscopicModes`); a plate body's rotation terms, if

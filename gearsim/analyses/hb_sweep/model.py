@@ -51,7 +51,9 @@ import numpy as np
 from gearsim.case.limits import as_count
 from gearsim.case.units import clip
 from gearsim.errors import CaseError
+from solvers.continuation import HBProblem, omega_sweep
 from solvers.errors import SolverError
+from solvers.hb import hb_residual
 from solvers.nonlinear import DeadZoneSprings
 from solvers.periodic import PeriodicSystem
 from gearsim.assembly.supports import balance_output_torque, check_load_is_held
@@ -280,6 +282,45 @@ class SpeedModel:
         return out
 
 
+def continuation_problem(sm: SpeedModel, basis, residual_scale: float) -> HBProblem:
+    """The NLTV continuation's problem in the base frequency ``omega``
+    (:class:`solvers.continuation.HBProblem`): the reduced system with its frequency replaced,
+    or, with the carrier-frame terms, :class:`FrameTermsHBProblem`."""
+    if not sm.frame_terms:
+        return HBProblem(omega_sweep(sm.system), basis, residual_scale=residual_scale)
+    return FrameTermsHBProblem(sm, basis, residual_scale)
+
+
+class FrameTermsHBProblem(HBProblem):
+    """Harmonic balance of :meth:`SpeedModel.at_omega` (the carrier-frame terms at the speed
+    of ``omega``) as a continuation problem, with ``dR/d omega`` exact.
+
+    ``R(z, omega)`` depends on ``omega`` through the harmonic operator (analytic in
+    :func:`solvers.hb.hb_residual`, ``d_omega``) and through ``C + w G_frame`` and
+    ``K - w^2 M_frame`` (``w`` = :meth:`SpeedModel.speed` of ``omega``, proportional to it). At
+    fixed ``z`` and operator frequency that second part is a quadratic polynomial in ``omega``,
+    so the central difference with step ``omega``, ``(R(2 omega) - R(0)) / (2 omega)`` at the
+    operator frequency ``omega``, is its derivative exactly (the nonlinear forces and the load,
+    the same in both, cancel). Hill's stability (:meth:`stability`) is that of the system at
+    the speed, the frame terms in."""
+
+    def __init__(self, sm: SpeedModel, basis, residual_scale: float):
+        super().__init__(sm.at_omega, basis, residual_scale=residual_scale)
+        self.analytic = True      # d/d omega of the operator at the fixed system, + below
+        self.sm = sm
+
+    def __call__(self, z: np.ndarray, p: float, jac: bool = True):
+        r, J, rp = super().__call__(z, p, jac)
+        if jac and p != 0.0:
+            p = float(p)
+            hi = dataclasses.replace(self.sm.at_omega(2.0 * p), omega=p)
+            lo = dataclasses.replace(self.sm.system, omega=p)
+            r_hi = hb_residual(hi, self.basis, z, jacobian=False)[0]
+            r_lo = hb_residual(lo, self.basis, z, jacobian=False)[0]
+            rp = rp + (r_hi - r_lo) / (2.0 * p) / self._scale(hi)
+        return r, J, rp
+
+
 def build_speed_model(case, settings: SweepSettings = SweepSettings()) -> SpeedModel:
     """Build the periodic model of ``case`` once and project it on its elastic modes.
 
@@ -328,15 +369,12 @@ def build_speed_model(case, settings: SweepSettings = SweepSettings()) -> SpeedM
     info["undamped_modes"] = undamped
     Gf = Mf = None
     if model.G_frame is not None:
-        if settings.nonlinear:
-            # the NLTV continuation's dR/d omega has no frame terms: run it without them
-            info["carrier_frame_terms"] = "left out (nonlinear sweep)"
-        else:
-            # carrier-frame terms per speed (w G_frame, -w^2 M_frame), Galerkin-projected on the
-            # modes of the mean model at rest (the rigid rotation is in their null space)
-            Gf, Mf = Phi.T @ model.G_frame @ Phi, Phi.T @ model.M_frame @ Phi
-            Gf, Mf = 0.5 * (Gf - Gf.T), 0.5 * (Mf + Mf.T)
-            info["carrier_frame_terms"] = "per speed"
+        # carrier-frame terms per speed (w G_frame, -w^2 M_frame), Galerkin-projected on the
+        # modes of the mean model at rest (the rigid rotation is in their null space); the
+        # NLTV continuation takes their d/d omega exactly (FrameTermsHBProblem)
+        Gf, Mf = Phi.T @ model.G_frame @ Phi, Phi.T @ model.M_frame @ Phi
+        Gf, Mf = 0.5 * (Gf - Gf.T), 0.5 * (Mf + Mf.T)
+        info["carrier_frame_terms"] = "per speed"
     return SpeedModel(reduced, Phi, base_period, meshes, harm,
                       modes.frequencies_hz[:m], n_rigid, n_elastic, unbalanced,
                       case, settings, info, Gf, Mf)

@@ -28,7 +28,8 @@ import scipy.linalg  # noqa: F401  -- loaded before BLAS thread limits (solvers.
 
 from gearsim.errors import CaseError
 from gearsim.analyses.hb_sweep.model import (CHANGE_TOL, DS_MAX, ENERGY_TOL, STAB_TOL, SpeedModel,
-                                 dte_change, dte_coefficients, dte_metrics, restrict, where)
+                                 continuation_problem, dte_change, dte_coefficients,
+                                 dte_metrics, restrict, where)
 from solvers.errors import SolverError
 
 
@@ -328,7 +329,7 @@ def nltv_branch(sm: SpeedModel, speed_start: float, speed_end: float, points: in
         Saying the speed (rpm), mesh frequency and why, when the start does not converge or the
         step falls below its minimum.
     """
-    from solvers.continuation import ContinuationState, HBProblem, continuation, omega_sweep
+    from solvers.continuation import ContinuationState, continuation
     from solvers.hb import HarmonicBasis
 
     s = sm.settings
@@ -344,7 +345,7 @@ def nltv_branch(sm: SpeedModel, speed_start: float, speed_end: float, points: in
     scale_p = abs(w1 - w0) / (points - 1) / DS_MAX
     ds = DS_MAX / 5 if ds is None else ds
     max_points = max_points or max(1000, 20 * points)
-    prob = HBProblem(omega_sweep(sm.system), basis, residual_scale=residual_scale_of(sm))
+    prob = continuation_problem(sm, basis, residual_scale_of(sm))   # frame terms per speed
     stability = prob.stability if s.stability == "hill" else None
     kw = dict(ds=ds, ds_min=1e-7 * DS_MAX, ds_max=DS_MAX, max_points=max_points, tol=s.tol,
               stability=stability)
@@ -397,7 +398,7 @@ def start_solution(sm: SpeedModel, basis, omega: float) -> np.ndarray:
     from solvers.hb import solve_hb
     from solvers.hb.solve import contact_guess
 
-    system = dataclasses.replace(sm.system, omega=float(omega))
+    system = sm.at_omega(float(omega))        # with the carrier-frame terms at that speed
     z_lin = contact_guess(system, basis)
     last = None
     for a in START_SCALES:
