@@ -125,17 +125,23 @@ class DTESweepResult(PointSweepResult):
 
 def run_point_sweep(point, axis_name: str, values, unit: str, model, *, out=None,
                     resume=False, overwrite=False, executor="serial", workers=None,
-                    scheduler=None, progress=None, desc="sweep", result_class=PointSweepResult):
+                    scheduler=None, progress=None, desc="sweep", result_class=PointSweepResult,
+                    unrecorded_frame_terms=None):
     """Run ``point`` over one axis through :func:`gearsim.jobs.run_sweep` into ``out`` (a
     temporary file when None: nothing kept); the case text of ``model`` is stored and hashed
-    for resume. Returns ``result_class(dataset, out, computed, reused)``."""
+    for resume, with (planetary sets) whether the carrier-frame terms are in
+    (:mod:`gearsim.jobs.frame_record`; ``unrecorded_frame_terms``: how the points of a store
+    written before that record were computed). Returns ``result_class(dataset, out, computed,
+    reused)``."""
     from gearsim.jobs import Axis, Grid, run_sweep
+    from gearsim.jobs.frame_record import KEY, frame_record
     grid = Grid((Axis(axis_name, tuple(float(v) for v in values), unit),))
     attrs = {"case_name": model.case.name, "gearsim_result": result_class.kind}
     kw = dict(executor=executor, workers=workers, scheduler=scheduler, resume=resume,
               overwrite=overwrite, case_text=model.text,
               case_files=model.case.referenced_file_hashes(), desc=desc, attrs=attrs,
-              progress=progress)
+              progress=progress, frame_terms=frame_record(model.lti).get(KEY),
+              unrecorded_frame_terms=unrecorded_frame_terms)
     if out is None:
         with tempfile.TemporaryDirectory(prefix="gearsim-") as tmp:
             run = run_sweep(point, grid, os.path.join(tmp, "sweep.nc"), **kw)
@@ -216,7 +222,7 @@ class DTEPoint:
 def dte_sweep(model, speed, torque=None, *, progress=None, out=None, resume: bool = False,
               overwrite: bool = False, executor: str = "serial", workers: int | None = None,
               scheduler: str | None = None, damping=None, harmonics: int = 10,
-              **dte_options) -> DTESweepResult:
+              unrecorded_frame_terms: bool | None = None, **dte_options) -> DTESweepResult:
     """Point-wise DTE speed sweep: :func:`gearsim.analyses.dte.dte` at every speed, through
     the sweep engine.
 
@@ -235,6 +241,10 @@ def dte_sweep(model, speed, torque=None, *, progress=None, out=None, resume: boo
         Modal damping ratio replacing ``[damping] modal_ratio``.
     harmonics : int
         Mesh orders of ``order_amplitude``.
+    unrecorded_frame_terms : bool, optional
+        Planetary sets: how the points of a store written before sweeps recorded the
+        carrier-frame terms were computed (:mod:`gearsim.jobs.frame_record`; without it such a
+        store is refused on resume).
     **dte_options
         The other keyword arguments of :func:`gearsim.analyses.dte.dte` (``nonlinear``,
         ``backend``, ``max_frequency``, ``steps_per_period``, ...).
@@ -265,4 +275,5 @@ def dte_sweep(model, speed, torque=None, *, progress=None, out=None, resume: boo
     return run_point_sweep(point, "speed", speeds, "rad/s", model, out=out, resume=resume,
                            overwrite=overwrite, executor=executor, workers=workers,
                            scheduler=scheduler, progress=progress, desc="dte sweep",
-                           result_class=DTESweepResult)
+                           result_class=DTESweepResult,
+                           unrecorded_frame_terms=unrecorded_frame_terms)

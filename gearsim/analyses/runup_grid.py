@@ -126,6 +126,7 @@ def runup_batch(model, speed_from, speed_to, duration, torques, *, damping=None,
                 orders: int = 3, n_track: int = 100, executor: str = "serial",
                 workers: int | None = None, scheduler: str | None = None, out=None,
                 resume: bool = False, overwrite: bool = False, progress=None,
+                unrecorded_frame_terms: bool | None = None,
                 **runup_options) -> RunupBatchResult:
     """A batch of run-ups, one per torque (:func:`gearsim.analyses.runup.runup` each),
     through the sweep engine.
@@ -146,6 +147,10 @@ def runup_batch(model, speed_from, speed_to, duration, torques, *, damping=None,
     executor, workers, scheduler, out, resume, overwrite, progress
         As every long analysis (:mod:`gearsim.jobs`): each finished run-up is stored in
         ``out + ".parts"`` at once.
+    unrecorded_frame_terms : bool, optional
+        Planetary sets: how the points of a store written before sweeps recorded the
+        carrier-frame terms were computed (:mod:`gearsim.jobs.frame_record`; without it such a
+        store is refused on resume).
     **runup_options
         The other keyword arguments of :func:`gearsim.analyses.runup.runup` (``backend``,
         ``block_periods``, ``steps_per_period``, ``start``, ...; not its own ``out``).
@@ -183,4 +188,5 @@ def runup_batch(model, speed_from, speed_to, duration, torques, *, damping=None,
     return run_point_sweep(point, "torque", T, "N*m", model, out=out, resume=resume,
                            overwrite=overwrite, executor=executor, workers=workers,
                            scheduler=scheduler, progress=progress, desc="runup batch",
-                           result_class=RunupBatchResult)
+                           result_class=RunupBatchResult,
+                           unrecorded_frame_terms=unrecorded_frame_terms)

@@ -719,7 +719,8 @@ def stability(model, speed, vary=None, *, damping=None, modes: int | None = None
               samples: int = 32, tol: float = 1e-6, orders=(1, 2, 3), first_order: bool = True,
               progress=None, out=None, resume: bool = False, overwrite: bool = False,
               retry_failed: bool = False, executor="serial", workers: int | None = None,
-              scheduler: str | None = None, method: str = "magnus") -> StabilityChart:
+              scheduler: str | None = None, method: str = "magnus",
+              unrecorded_frame_terms: bool | None = None) -> StabilityChart:
     """Parametric-resonance stability chart over input speed x one parameter.
 
     Parameters
@@ -767,6 +768,11 @@ def stability(model, speed, vary=None, *, damping=None, modes: int | None = None
         The sweep engine's (:func:`gearsim.jobs.run_sweep`): ``out`` is the result file
         (netCDF; checkpoints in ``out.parts``, resumable); without it the chart stays in memory
         (checkpoints in a temporary folder, removed).
+    unrecorded_frame_terms : bool, optional
+        Planetary sets: the chart's definition records whether the carrier-frame terms are in
+        (resuming with the other setting is refused); a store written before that record is
+        refused unless this says how its points were computed (:mod:`gearsim.jobs.
+        frame_record`).
 
     Returns
     -------
@@ -780,6 +786,7 @@ def stability(model, speed, vary=None, *, damping=None, modes: int | None = None
     """
     from gearsim.analyses.modal import run_modal
     from gearsim.jobs import run_sweep
+    from gearsim.jobs.frame_record import KEY, frame_record
     orders = _check_settings(modes, samples, tol, orders, resume, retry_failed, out, method)
     if out is not None:
         check_writable(out)
@@ -818,7 +825,8 @@ def stability(model, speed, vary=None, *, damping=None, modes: int | None = None
     kw = dict(executor=executor, workers=workers, scheduler=scheduler, resume=resume,
               overwrite=overwrite, retry_failed=retry_failed, case_text=model.text,
               case_files=model.case.referenced_file_hashes(), progress=progress,
-              desc="stability", attrs=attrs)
+              desc="stability", attrs=attrs, frame_terms=frame_record(model.lti).get(KEY),
+              unrecorded_frame_terms=unrecorded_frame_terms)
     if out is None:
         with tempfile.TemporaryDirectory(prefix="gearsim-stability-") as tmp:
             run = run_sweep(point, grid, os.path.join(tmp, "stability.nc"), durable=False,

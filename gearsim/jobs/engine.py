@@ -33,6 +33,9 @@ from dataclasses import dataclass, field
 from gearsim.errors import CaseError, OutputError
 from gearsim.jobs.dataset import build_dataset, records_from_dataset, sweep_dims
 from gearsim.jobs.executors import make_executor
+from gearsim.jobs.frame_record import KEY as FRAME_KEY
+from gearsim.jobs.frame_record import (check_frame_record, check_unrecorded_argument,
+                                       without_record)
 from gearsim.jobs.grid import as_space, space_from_dict
 from gearsim.jobs.progress import progress_bar
 from gearsim.jobs.point import function_identity, short_hash
@@ -191,7 +194,9 @@ def run_sweep(func, space, out: str, *, executor="serial", workers: int | None =
               retry_failed: bool = False, dims: dict | None = None, coords: dict | None = None,
               case_text: str | None = None, case_files: dict | None = None,
               attrs: dict | None = None, progress=None,
-              keep_parts: bool = False, desc: str = "sweep", durable: bool = True) -> SweepRun:
+              keep_parts: bool = False, desc: str = "sweep", durable: bool = True,
+              frame_terms: bool | None = None,
+              unrecorded_frame_terms: bool | None = None) -> SweepRun:
     """Run ``func`` over every point of ``space`` and save the labelled result to ``out``.
 
     Parameters
@@ -233,6 +238,13 @@ def run_sweep(func, space, out: str, *, executor="serial", workers: int | None =
     durable : bool
         ``fsync`` every checkpoint (default). False where ``out`` lies in a scratch folder
         removed after the run (an in-memory result): nothing there outlives the process.
+    frame_terms : bool, optional
+        Planetary models: whether the points have the carrier-frame terms, recorded in the
+        definition (``None``: no planetary sets, nothing recorded; :mod:`gearsim.jobs.
+        frame_record`); resuming with the other setting is refused.
+    unrecorded_frame_terms : bool, optional
+        On resume of a store written before the record existed: how its points were computed
+        (accepted when equal to ``frame_terms``; without it such a store is refused).
 
     Returns
     -------
@@ -251,7 +263,10 @@ def run_sweep(func, space, out: str, *, executor="serial", workers: int | None =
     dims = dict(dims if dims is not None else (_declared(func, "dims") or {}))
     coords = coords if coords is not None else _declared(func, "coords")
     check_grid_memory(space, dims, coords)
+    check_unrecorded_argument(unrecorded_frame_terms)
     definition = sweep_definition(func, space, case_text, dims, case_files)
+    if frame_terms is not None:
+        definition[FRAME_KEY] = bool(frame_terms)
     dhash = definition_hash(definition)
     out = os.fspath(out)
     store = PartStore(parts_folder(out), durable=durable)
@@ -267,22 +282,26 @@ def run_sweep(func, space, out: str, *, executor="serial", workers: int | None =
             lock.close()
             raise
     try:
-        records, finished = _previous(out, store, definition, space, resume, retry_failed,
-                                      case_files)
+        records, finished, accepted = _previous(out, store, definition, space, resume,
+                                                retry_failed, case_files,
+                                                unrecorded_frame_terms)
         if finished is not None:
             return SweepRun(finished, out, [], n)
         if lock is None:
             lock = _lock(store)
-        store.create(definition)
+        # a store from before the record, continued on the caller's word, keeps its definition
+        store_definition = without_record(definition) if accepted else definition
+        store_hash = definition_hash(store_definition)
+        store.create(store_definition)
         for rec in records.values():  # a consolidated result re-opened to retry its failures
             if rec.status == "ok":
-                store.write(rec, dhash)
+                store.write(rec, store_hash)
         store.remove_temporary()
-        records, _bad = store.scan(dhash, n)
+        records, _bad = store.scan(store_hash, n)
         todo = [i for i in range(n)
                 if i not in records or (retry_failed and records[i].status != "ok")]
         reused = n - len(todo)
-        computed = _compute(func, space, todo, store, dhash, records, executor, workers,
+        computed = _compute(func, space, todo, store, store_hash, records, executor, workers,
                             scheduler, progress, desc, reused)
         attrs_all = {"title": f"gearsim sweep over {', '.join(space.names)}",
                      "gearsim_version": _version(), "case_hash": definition["case_hash"],
@@ -305,8 +324,10 @@ def run_sweep(func, space, out: str, *, executor="serial", workers: int | None =
 
 
 def _previous(out: str, store: PartStore, definition: dict, space, resume: bool,
-              retry_failed: bool, case_files: dict | None = None) -> tuple:
-    """What an earlier run left at ``out``: ``(records to re-store, finished dataset)``.
+              retry_failed: bool, case_files: dict | None = None, unrecorded=None) -> tuple:
+    """What an earlier run left at ``out``: ``(records to re-store, finished dataset,
+    accepted)``, ``accepted`` when the store predates the carrier-frame record and is continued
+    on the caller's word (:func:`gearsim.jobs.frame_record.check_frame_record`).
 
     A checkpoint folder is continued (its parts are read later); a consolidated result is
     returned as finished, or re-opened as records when its failed points are to be retried.
@@ -317,30 +338,37 @@ def _previous(out: str, store: PartStore, definition: dict, space, resume: bool,
         if not resume:
             raise CaseError(f"{store.folder} holds an unfinished sweep: add resume=True to "
                             f"continue it, or overwrite=True to start again")
-        why = _difference(stored, definition, case_files) if stored is not None else ""
+        accepted = stored is not None and check_frame_record(stored, definition, store.folder,
+                                                             unrecorded)
+        want = without_record(definition) if accepted else definition
+        why = _difference(stored, want, case_files) if stored is not None else ""
         if why:
             raise CaseError(f"resume=True for {out}: {why}; use overwrite=True to start "
                             f"again, or another out path")
-        return {}, None
+        return {}, None, accepted
     if not os.path.exists(out):
-        return {}, None
+        return {}, None, False
     if not resume:
         raise CaseError(f"{out} exists: add overwrite=True to replace it, or resume=True to "
                         f"complete it")
     from gearsim.results.io import load_result
     old = load_result(out)
+    accepted = False
     try:
-        why = _difference(json.loads(old.attrs.get("sweep_definition", "{}")), definition,
-                          case_files)
+        stored = json.loads(old.attrs.get("sweep_definition", "{}"))
     except ValueError:
         why = "its sweep definition cannot be read"
+    else:
+        accepted = check_frame_record(stored, definition, out, unrecorded)
+        why = _difference(stored, without_record(definition) if accepted else definition,
+                          case_files)
     if why:
         raise CaseError(f"resume=True for {out}: {why}; use overwrite=True to start "
                         f"again, or another out path")
     records = records_from_dataset(old, space)
     if retry_failed and any(r.status != "ok" for r in records.values()):
-        return records, None
-    return {}, old
+        return records, None, accepted
+    return {}, old, accepted
 
 
 def _compute(func, space, todo, store, dhash, records, executor, workers, scheduler, progress,

@@ -33,6 +33,8 @@ from gearsim.case.limits import as_count, as_torque, check_memory, check_size, c
 from gearsim.errors import CaseError, OutputError
 from gearsim.jobs.engine import (SweepInterrupted, changed_files, definition_hash, file_digests,
                                  parts_folder)
+from gearsim.jobs.frame_record import (check_frame_record, check_unrecorded_argument,
+                                       frame_record, without_record)
 from gearsim.jobs.point import short_hash
 from gearsim.jobs.progress import progress_bar
 from gearsim.jobs.store import PartStore
@@ -50,7 +52,7 @@ def hb_sweep(model, speed, *, torque=None, harmonics=20, damping=None, nonlinear
              stability_harmonics=6, harmonic_check=True, orders=5, samples=32, slices=None,
              contact_damping="linear", progress=None, out=None, resume=False,
              overwrite=False, route="auto", qp_orders=None, qp_truncation="box",
-             qp_stability_orders=2):
+             qp_stability_orders=2, unrecorded_frame_terms=None):
     """Steady-state dynamic transmission error against input speed by harmonic balance.
 
     The periodic gear model of Vinayak & Singh (1998) (§3.3, Fig. 4; the time-varying mesh of
@@ -107,6 +109,12 @@ def hb_sweep(model, speed, *, torque=None, harmonics=20, damping=None, nonlinear
         Continue the sweep stored at ``out`` (a finished result is read back, not recomputed).
     overwrite : bool
         Replace what is stored at ``out``.
+    unrecorded_frame_terms : bool, optional
+        Planetary sets: a sweep's definition records whether its points have the carrier-frame
+        terms, and resuming one with the other setting is refused; a store written before the
+        record existed is refused too unless this says how its points were computed (True: with
+        the terms, False: without; accepted when equal to this sweep's setting,
+        :mod:`gearsim.jobs.frame_record`).
     route : {"auto", "single", "multi"}
         Single-frequency harmonic balance on the common period, or the multi-frequency one on
         the torus of mesh and revolution phases (:mod:`gearsim.analyses.hb_sweep.quasi`,
@@ -191,8 +199,11 @@ def hb_sweep(model, speed, *, torque=None, harmonics=20, damping=None, nonlinear
         raise CaseError("resume and overwrite exclude each other: pick one")
     case_text = model.text
     case_files = model.case.referenced_file_hashes()
-    definition = sweep_definition(case_text, settings, speeds, case_files)
+    check_unrecorded_argument(unrecorded_frame_terms)
+    definition = sweep_definition(case_text, settings, speeds, case_files,
+                                  frame_record(model.lti))
     dhash = definition_hash(definition)
+    store_definition, store_hash = definition, dhash   # an unrecorded store: its own
 
     store, stored, lock = None, [], None
     if out is not None:
@@ -202,7 +213,11 @@ def hb_sweep(model, speed, *, torque=None, harmonics=20, damping=None, nonlinear
         if overwrite:  # under the lock: a sweep still running at out is never wiped
             lock = _lock(store)
         try:
-            finished = _previous(out, store, definition, dhash, resume, overwrite, case_files)
+            finished, accepted = _previous(out, store, definition, dhash, resume, overwrite,
+                                           case_files, unrecorded_frame_terms)
+            if accepted:
+                store_definition = without_record(definition)
+                store_hash = definition_hash(store_definition)
             if finished is not None:
                 if lock is not None:
                     lock.close()
@@ -214,7 +229,7 @@ def hb_sweep(model, speed, *, torque=None, harmonics=20, damping=None, nonlinear
                 lock.close()
             raise
         n_max = _max_branch_points(len(speeds)) if nonlinear else len(speeds)
-        stored = stored_points(store, dhash, n_max, branch=nonlinear) if resume else []
+        stored = stored_points(store, store_hash, n_max, branch=nonlinear) if resume else []
     elif resume:
         raise CaseError("resume: give out, the result file the sweep was stored under")
 
@@ -247,12 +262,12 @@ def hb_sweep(model, speed, *, torque=None, harmonics=20, damping=None, nonlinear
     bar = progress_bar(total, "hb sweep", "point", enabled=progress, initial=len(stored))
     try:
         if store is not None:
-            store.create(definition)
+            store.create(store_definition)
             store.remove_temporary()
         for pt in gen:
             points.append(pt)
             if store is not None:
-                store.write(point_record(pt), dhash)
+                store.write(point_record(pt), store_hash)
             _after_point(pt)
             bar.update(1)
             bar.set_postfix_str(f"{pt.speed * 30 / math.pi:.1f} rpm", refresh=False)
@@ -327,16 +342,19 @@ def _max_branch_points(n: int) -> int:
 
 
 def sweep_definition(case_text: str, settings: SweepSettings, speeds,
-                     case_files: dict | None = None) -> dict:
+                     case_files: dict | None = None, record: dict | None = None) -> dict:
     """What names a sweep (checked on resume; JSON-able): the case hash, the SHA-256 of every
     file the case reads (``case_files``: :meth:`~gearsim.case.spec.Case.referenced_file_hashes`),
-    the settings and the speeds [rad/s] (NLTV: the ends and the number of values)."""
+    the settings and the speeds [rad/s] (NLTV: the ends and the number of values); for a model
+    with planetary sets ``record`` (:func:`gearsim.jobs.frame_record.frame_record`): whether the
+    carrier-frame terms are in."""
     speeds = [float(s) for s in speeds]
     nltv = settings.nonlinear
     d = {"format": FORMAT, "method": "nltv" if nltv else "ltv",
          "case_hash": short_hash(case_text), "files": file_digests(case_files),
          "settings": json.loads(settings.to_json()),
          "speed_rad_s": [speeds[0], speeds[-1]] if nltv else speeds, "points": len(speeds)}
+    d.update(record or {})
     return json.loads(json.dumps(d, sort_keys=True))
 
 
@@ -351,42 +369,50 @@ def _with_ltv_flags(points) -> list:
     return pts
 
 
-def _previous(out, store, definition, dhash, resume, overwrite, case_files=None):
-    """Check what is stored at ``out``: a finished result to return on ``resume``, None to go
-    on (the parts folder is then this sweep's or absent). With ``overwrite`` (the store's lock
-    held) the parts and the result are removed."""
+def _previous(out, store, definition, dhash, resume, overwrite, case_files=None,
+              unrecorded=None):
+    """Check what is stored at ``out``: ``(finished, accepted)``, a finished result to return
+    on ``resume`` (or None to go on: the parts folder is then this sweep's or absent), and
+    whether the store was written before the carrier-frame record and is continued on the
+    caller's word (:func:`gearsim.jobs.frame_record.check_frame_record`). With ``overwrite``
+    (the store's lock held) the parts and the result are removed."""
     if overwrite:
         store.clear()
         if os.path.exists(out):
             os.remove(out)
-        return None
+        return None, False
     if store.exists() and store.stored_indices():
         if not resume:
             raise CaseError(f"{store.folder} holds an unfinished sweep: continue it with "
                             f"resume=True, or start again with overwrite=True")
         old = store.read_definition()
-        if old is None or definition_hash(old) != dhash:
+        accepted = old is not None and check_frame_record(old, definition, store.folder,
+                                                          unrecorded)
+        want = definition_hash(without_record(definition)) if accepted else dhash
+        if old is None or definition_hash(old) != want:
             raise CaseError(f"resume: {store.folder} holds another sweep "
                             f"({_differs(old or {}, definition, case_files)}); start again with "
                             f"overwrite=True, or give another out")
-        return None
+        return None, accepted
     if os.path.exists(out):
         if not resume:
             raise CaseError(f"{out} exists: keep it with resume=True, replace it with "
                             f"overwrite=True")
         ds = load_result(out)
-        if ds.attrs.get("definition_hash") != dhash:
-            try:
-                old = json.loads(ds.attrs.get("sweep_definition", "{}"))
-            except ValueError:
-                old = {}
+        try:
+            old = json.loads(ds.attrs.get("sweep_definition", "{}"))
+        except ValueError:
+            old = {}
+        accepted = check_frame_record(old, definition, out, unrecorded)
+        want = definition_hash(without_record(definition)) if accepted else dhash
+        if ds.attrs.get("definition_hash") != want:
             raise CaseError(f"resume: {out} holds another sweep "
                             f"({_differs(old, definition, case_files)})")
         if ds.attrs.get("complete") != "yes":
             raise CaseError(f"resume: {out} is an interrupted sweep without its checkpoint "
                             f"{store.folder}; start again with overwrite=True")
-        return HBSweepResult(ds, path=out)
-    return None
+        return HBSweepResult(ds, path=out), accepted
+    return None, False
 
 
 def _differs(old: dict, new: dict, case_files: dict | None = None) -> str:

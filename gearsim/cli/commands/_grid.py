@@ -69,6 +69,32 @@ def model_options(args) -> dict:
     return kw
 
 
+def add_unrecorded_frame_terms(p) -> None:
+    """``--unrecorded-frame-terms [on|off]``: resuming a store written before sweeps recorded
+    the carrier-frame terms (planetary sets), how its points were computed (alone: on)."""
+    p.add_argument("--unrecorded-frame-terms", nargs="?", const="on", default=None,
+                   type=_on_off_text, metavar="on|off",
+                   help="with --resume: a store written before sweeps recorded the carrier-frame "
+                        "terms (planetary sets) was computed with them on (or off); it is "
+                        "refused without this")
+
+
+def _on_off_text(text: str) -> str:
+    import argparse
+    t = str(text).lower()
+    if t in ("on", "true", "yes"):
+        return "on"
+    if t in ("off", "false", "no"):
+        return "off"
+    raise argparse.ArgumentTypeError(f"{text!r}: on or off")
+
+
+def unrecorded_frame_terms(args):
+    """The ``unrecorded_frame_terms`` argument from ``--unrecorded-frame-terms``."""
+    v = getattr(args, "unrecorded_frame_terms", None)
+    return None if v is None else v == "on"
+
+
 def is_range(text) -> bool:
     """Whether an option's text is a range or list (``A:B:N``, ``A,B``)."""
     return text is not None and (":" in text or "," in text)

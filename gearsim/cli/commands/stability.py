@@ -15,6 +15,7 @@ import sys
 
 import numpy as np
 
+from gearsim.cli.commands._grid import add_unrecorded_frame_terms, unrecorded_frame_terms
 from gearsim.errors import CaseError
 
 RPM = 2 * np.pi / 60.0
@@ -68,6 +69,7 @@ def add_parser(sub):
     p.add_argument("--out", default=None, metavar="RESULT.nc",
                    help="result file (default <case name>.stability.nc here)")
     p.add_argument("--resume", action="store_true", help="continue an interrupted chart at --out")
+    add_unrecorded_frame_terms(p)
     p.add_argument("--retry-failed", action="store_true",
                    help="with --resume: compute failed points again")
     p.add_argument("--overwrite", action="store_true", help="replace an existing result")
@@ -104,6 +106,9 @@ def flag_names(exc: CaseError) -> CaseError:
     for line in exc.problems:
         line = re.sub(r"^vary\[('[^']*'|\"[^\"]*\")\]( =)?", "--vary", line)
         line = re.sub(r"^vary ", "--vary ", line)
+        line = re.sub(r"\bunrecorded_frame_terms=(True|False)\b",
+                      lambda k: "--unrecorded-frame-terms " + ("on" if k.group(1) == "True"
+                                                               else "off"), line)
         for name, flag in FLAGS.items():
             if line.startswith(f"{name}: ") or line.startswith(f"{name} "):
                 line = flag + line[len(name):]
@@ -142,7 +147,8 @@ def run(args) -> int:
                                 executor=args.executor, workers=args.workers,
                                 scheduler=args.scheduler, resume=args.resume,
                                 overwrite=args.overwrite, retry_failed=args.retry_failed,
-                                out=out)
+                                out=out,
+                                unrecorded_frame_terms=unrecorded_frame_terms(args))
     except SweepInterrupted:  # main() says it in the command's words (--resume), status 130
         raise
     except CaseError as exc:

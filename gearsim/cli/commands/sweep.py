@@ -12,6 +12,7 @@ import sys
 
 import numpy as np
 
+from gearsim.cli.commands._grid import add_unrecorded_frame_terms, unrecorded_frame_terms
 from gearsim.errors import CaseError
 
 
@@ -88,6 +89,7 @@ def add_parser(sub):
     p.add_argument("--json", action="store_true",
                    help="print the result's summary as JSON (SI units: m, rad/s, Hz)")
     p.add_argument("--resume", action="store_true", help="continue an interrupted sweep at --out")
+    add_unrecorded_frame_terms(p)
     p.add_argument("--overwrite", action="store_true", help="replace an existing result")
     p.set_defaults(func=run)
 
@@ -109,6 +111,9 @@ def _flags(line: str) -> str:
     if m and m.group(1) not in ("point",):
         line = _option(m.group(1)) + line[len(m.group(1)):]
     line = re.sub(r"\b(resume|overwrite)=True\b", lambda k: "--" + k.group(1), line)
+    line = re.sub(r"\bunrecorded_frame_terms=(True|False)\b",
+                  lambda k: "--unrecorded-frame-terms " + ("on" if k.group(1) == "True"
+                                                           else "off"), line)
     return re.sub(r"\b(damping)=([0-9.]+)", lambda k: f"--{k.group(1)} {k.group(2)}", line)
 
 
@@ -154,7 +159,8 @@ def run(args) -> int:
     out = args.out or f"{os.path.splitext(os.path.basename(args.case))[0]}.sweep.nc"
     try:
         model = gearsim.load(args.case)
-        result = model.hb_sweep(**kw, out=out, resume=args.resume, overwrite=args.overwrite)
+        result = model.hb_sweep(**kw, out=out, resume=args.resume, overwrite=args.overwrite,
+                                unrecorded_frame_terms=unrecorded_frame_terms(args))
     except CaseError as exc:
         raise CaseError([_flags(p) for p in exc.problems], exc.source) from None
     except SweepInterrupted as exc:
