@@ -300,9 +300,11 @@ class FrameTermsHBProblem(HBProblem):
     ``K - w^2 M_frame`` (``w`` = :meth:`SpeedModel.speed` of ``omega``, proportional to it). At
     fixed ``z`` and operator frequency that second part is a quadratic polynomial in ``omega``,
     so the central difference with step ``omega``, ``(R(2 omega) - R(0)) / (2 omega)`` at the
-    operator frequency ``omega``, is its derivative exactly (the nonlinear forces and the load,
-    the same in both, cancel). Hill's stability (:meth:`stability`) is that of the system at
-    the speed, the frame terms in."""
+    operator frequency ``omega``, is its derivative exactly; the nonlinear forces and the load,
+    the same in both, cancel, so the difference is the residual of the linear system ``M = 0``,
+    ``C = 2 w G_frame``, ``K = -4 w^2 M_frame``, no load (one cheap linear evaluation, no AFT).
+    Hill's stability (:meth:`stability`) is that of the system at the speed, the frame terms
+    in."""
 
     def __init__(self, sm: SpeedModel, basis, residual_scale: float):
         super().__init__(sm.at_omega, basis, residual_scale=residual_scale)
@@ -313,11 +315,12 @@ class FrameTermsHBProblem(HBProblem):
         r, J, rp = super().__call__(z, p, jac)
         if jac and p != 0.0:
             p = float(p)
-            hi = dataclasses.replace(self.sm.at_omega(2.0 * p), omega=p)
-            lo = dataclasses.replace(self.sm.system, omega=p)
-            r_hi = hb_residual(hi, self.basis, z, jacobian=False)[0]
-            r_lo = hb_residual(lo, self.basis, z, jacobian=False)[0]
-            rp = rp + (r_hi - r_lo) / (2.0 * p) / self._scale(hi)
+            w = float(self.sm.speed(p))
+            n = self.sm.system.n
+            diff = PeriodicSystem(np.zeros((n, n)), 2.0 * w * self.sm.G_frame,
+                                  (-4.0 * w * w * self.sm.M_frame)[None], np.zeros((1, n)), p)
+            r_d = hb_residual(diff, self.basis, z, jacobian=False)[0]
+            rp = rp + r_d / (2.0 * p) / self.residual_scale
         return r, J, rp
 
 
