@@ -201,3 +201,31 @@ def test_cli_frame_terms_flag(tmp_path, capsys):
     assert main(args + ["--no-frame-terms"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["carrier_frame_terms"] is False
+
+
+def test_full_coordinate_path_equals_the_projection(monkeypatch):
+    """Where a rigid-body mode is reached by the terms the diagram solves on all free
+    coordinates (gyroscopic_modes returns None then: K2 = M reaches every mode); forced here on
+    the 3-planet set, that path gives the projected path's frequencies to 1e-9 (both exact; the
+    full first-order eigenproblem of 70 states carries more round-off)."""
+    from gearsim.analyses import campbell as cb
+    model = gearsim.load(str(THREE))
+    lti = model.lti
+    assert cb.gyroscopic_modes(lti, lti.free_dofs, lti.G_frame, lti.M) is None
+    ref = model.campbell("0:20000:3 rpm", n_modes=12, orders=(1,))
+    monkeypatch.setattr(cb, "gyroscopic_modes", lambda *a, **k: None)
+    full = model.campbell("0:20000:3 rpm", n_modes=12, orders=(1,))
+    np.testing.assert_allclose(full.frequencies_hz, ref.frequencies_hz, rtol=1e-9)
+
+
+def test_rotation_terms_with_frame_terms_are_refused():
+    """A flexible plate sun turning in the carrier frame with both sets of terms: refused (not
+    validated), naming both switches; either one alone runs."""
+    data = raw(THREE)
+    data["planetary"][0]["sun"]["body"] = {"model": "plate", "n_radial": 2,
+                                           "n_circumferential": 5}
+    model = gearsim.load(data)
+    with pytest.raises(CaseError, match=r"^rotation_terms = True with the carrier-frame terms"):
+        model.campbell("0:1000:3 rpm", n_modes=4, rotation_terms=True)
+    assert model.campbell("0:1000:3 rpm", n_modes=4, rotation_terms=True,
+                          frame_terms=False).rotation_terms

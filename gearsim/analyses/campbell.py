@@ -48,8 +48,9 @@ DTE, run-up, HB sweep and stability chart:
 .. math:: M \\ddot x + w G_{frame} \\dot x + (K - w^2 M_{frame}) x = 0 .
 
 The rigid rotation of the set lies in the null space of both, so the elastic modes at rest
-carry the problem exactly (:class:`GyroscopicModes`); a plate body's rotation terms, if
-asked, add to both. The degenerate translational pairs split into a forward and a backward
+carry the problem exactly (:class:`GyroscopicModes`; all free coordinates in first-order form
+where a rigid-body mode is reached by the terms). Together with a plate body's rotation terms
+(``rotation_terms=True`` on flexible plate members of a set) it is refused: not validated. The degenerate translational pairs split into a forward and a backward
 whirl, the rotational modes stay simple and the planet modes keep their multiplicity ``N - 3``
 (Cooley & Parker 2012, "Vibration properties of high-speed planetary gears with gyroscopic
 effects", J. Vib. Acoust. 134, 061014); at rest each degenerate pair is turned to the limits
@@ -782,14 +783,15 @@ def campbell(model, speed, *, orders=DEFAULT_ORDERS, n_modes: int | None = None,
     modal = run_modal(lti)
     n_rigid = int(np.sum(modal.frequencies_hz == 0))
 
+    if G_frame is not None and W0 is not None:
+        raise CaseError("rotation_terms = True with the carrier-frame terms of planetary sets "
+                        "(flexible plate bodies turning in a turning carrier frame) is not "
+                        "validated yet: pass frame_terms=False or rotation_terms=False")
     gyro = None
     if G_frame is not None:
-        # Coriolis and centripetal terms (with the plate bodies' rotation terms, if any): the
-        # elastic modes at rest carry the problem exactly (GyroscopicModes)
-        G1, K2 = G_frame.copy(), M_frame.copy()
-        if W0 is not None:
-            G1 += W0.T @ lti.M - lti.M @ W0
-            K2 += W0.T @ lti.M @ W0
+        # Coriolis and centripetal terms: the elastic modes at rest carry the problem exactly
+        # (GyroscopicModes); else (a rigid-body mode the terms reach) all free coordinates
+        G1, K2 = G_frame, M_frame
         gyro = gyroscopic_modes(lti, free, G1, K2)
         if gyro is None:
             Mf_, Kf_ = lti.M[np.ix_(free, free)], lti.stiffness()[np.ix_(free, free)]
