@@ -110,8 +110,8 @@ def test_models_without_planetary_sets_keep_their_definitions(tmp_path):
     an old store resumes as it did; with a set the record is the model's setting."""
     from test_stability_chart import RIGID_LTV
     plain = gearsim.load(RIGID_LTV)
-    assert frame_record(plain.lti) == {}
-    assert frame_record(_load().lti) == {KEY: True}
+    assert frame_record(plain) == frame_record(plain.lti) == {}
+    assert frame_record(_load()) == {KEY: True}
     assert frame_record(_load(False).lti) == {KEY: False}
     settings = hb_run._settings(torque=None, harmonics=4, nonlinear=False, modes=None,
                                 stability="none", stability_modes=4, stability_harmonics=2,

@@ -140,7 +140,7 @@ def run_point_sweep(point, axis_name: str, values, unit: str, model, *, out=None
     kw = dict(executor=executor, workers=workers, scheduler=scheduler, resume=resume,
               overwrite=overwrite, case_text=model.text,
               case_files=model.case.referenced_file_hashes(), desc=desc, attrs=attrs,
-              progress=progress, frame_terms=frame_record(model.lti).get(KEY),
+              progress=progress, frame_terms=frame_record(model).get(KEY),
               unrecorded_frame_terms=unrecorded_frame_terms)
     if out is None:
         with tempfile.TemporaryDirectory(prefix="gearsim-") as tmp:

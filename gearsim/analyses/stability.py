@@ -825,7 +825,7 @@ def stability(model, speed, vary=None, *, damping=None, modes: int | None = None
     kw = dict(executor=executor, workers=workers, scheduler=scheduler, resume=resume,
               overwrite=overwrite, retry_failed=retry_failed, case_text=model.text,
               case_files=model.case.referenced_file_hashes(), progress=progress,
-              desc="stability", attrs=attrs, frame_terms=frame_record(model.lti).get(KEY),
+              desc="stability", attrs=attrs, frame_terms=frame_record(model).get(KEY),
               unrecorded_frame_terms=unrecorded_frame_terms)
     if out is None:
         with tempfile.TemporaryDirectory(prefix="gearsim-stability-") as tmp:

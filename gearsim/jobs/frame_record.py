@@ -24,11 +24,13 @@ from gearsim.errors import CaseError
 KEY = "carrier_frame_terms"
 
 
-def frame_record(lti) -> dict:
-    """``{"carrier_frame_terms": bool}`` for a model with planetary sets (whether its carrier
-    frame terms are in: ``lti.G_frame`` set), ``{}`` otherwise."""
-    if not getattr(lti.case, "planetary", None):
+def frame_record(model) -> dict:
+    """``{"carrier_frame_terms": bool}`` for a model with planetary sets (whether its
+    carrier-frame terms are in: ``G_frame`` of its LTI model set), ``{}`` otherwise (without
+    assembling anything). ``model``: a :class:`gearsim.Model` or an LTI model."""
+    if not getattr(model.case, "planetary", None):
         return {}
+    lti = getattr(model, "lti", model)
     return {KEY: lti.G_frame is not None}
 
 

@@ -201,7 +201,7 @@ def hb_sweep(model, speed, *, torque=None, harmonics=20, damping=None, nonlinear
     case_files = model.case.referenced_file_hashes()
     check_unrecorded_argument(unrecorded_frame_terms)
     definition = sweep_definition(case_text, settings, speeds, case_files,
-                                  frame_record(model.lti))
+                                  frame_record(model))
     dhash = definition_hash(definition)
     store_definition, store_hash = definition, dhash   # an unrecorded store: its own
 
