@@ -147,3 +147,21 @@ def test_stability_chart_point_has_the_carrier_frame_terms():
     np.testing.assert_allclose(chart.max_abs, ref.max_abs, rtol=1e-9)
     without = floquet_ltv(proj.system(w * per, 1.0))
     assert without.max_abs < ref.max_abs - 1e-3      # the terms make it so (without: 1.0)
+
+
+def test_multi_frequency_route_never_drops_the_carrier_frame_terms(model):
+    """The torus (multi-frequency) model does not carry the carrier-frame terms, so with them on
+    "auto" takes the single-frequency route and says why, and "multi" (sweep or sideband
+    check) is refused naming the route and the way out; with the terms off "multi" runs as
+    asked. A sweep that silently left the terms out would differ from every other analysis
+    by up to 0.26 of the fundamental here (tests/test_planetary_hb_ode.py)."""
+    from gearsim.analyses.hb_sweep.quasi import choose_route
+    from gearsim.errors import CaseError
+    route, why = choose_route(model.case, "auto", lti=model.lti)
+    assert route == "single" and "carrier-frame terms are on" in why
+    with pytest.raises(CaseError, match=r"route = 'multi'.*carrier-frame"):
+        model.hb_sweep("2000:2500:2 rpm", route="multi")
+    with pytest.raises(CaseError, match="carrier_frame_terms = false"):
+        model.sideband_check("2500 rpm", revolutions=2)
+    off = model.with_changes({"planetary[0].carrier_frame_terms": False})
+    assert choose_route(off.case, "multi", lti=off.lti)[0] == "multi"

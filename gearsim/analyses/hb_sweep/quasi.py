@@ -16,7 +16,9 @@ the phase's rate (mesh: ``z_p |r_p|``; revolution: ``|r_g|``), labelled ``"2×me
 :func:`choose_route`: ``"single"`` or ``"multi"`` as asked; ``"auto"`` takes the multi-frequency
 route when the common period needs more than :data:`MULTI_THRESHOLD` samples (or is refused by
 ``max_samples``), the single-frequency one otherwise. The nonlinear (contact loss) model is
-single-frequency only.
+single-frequency only, and so is a planetary model with its carrier-frame (Coriolis,
+centripetal) terms on: the torus model does not carry them, so ``"auto"`` takes the
+single-frequency route there and ``"multi"`` is refused with the reason, never run without them.
 """
 
 from __future__ import annotations
@@ -72,8 +74,13 @@ def choose_route(case, route: str = "auto", *, samples: int = 32, nonlinear: boo
     CaseError
         For an unknown ``route`` or the multi-frequency route with ``nonlinear=True``.
     """
+    from gearsim.assembly.lti import build_lti_model
+
     if route not in ROUTES:
         raise CaseError(f"route = {route!r}: allowed {', '.join(ROUTES)}")
+    lti = build_lti_model(case) if lti is None else lti
+    if route == "multi":
+        refuse_frame_terms(lti, "route = 'multi'")
     if nonlinear and route == "multi":
         raise CaseError("route = 'multi' with nonlinear = True: the multi-frequency sweep is "
                         "linear (LTV) only; use route = 'single' or 'auto'")
@@ -86,9 +93,23 @@ def choose_route(case, route: str = "auto", *, samples: int = 32, nonlinear: boo
         return "multi", f"multi-frequency as asked ({period})"
     if nonlinear:
         return "single", f"single-frequency: the nonlinear sweep has no multi-frequency route ({period})"
+    if lti.G_frame is not None:
+        return "single", (f"single-frequency: the carrier-frame terms are on, and the "
+                          f"multi-frequency route does not carry them ({period})")
     if n_tau > threshold:
         return "multi", f"multi-frequency: {period}, more than {threshold}"
     return "single", f"single-frequency: {period}, within {threshold}"
+
+
+def refuse_frame_terms(lti, what: str) -> None:
+    """A :class:`~gearsim.errors.CaseError` for the multi-frequency route on a model whose
+    carrier-frame terms are on (``lti.G_frame``): the torus model leaves them out, so its
+    response would silently differ from every other analysis of the same case."""
+    if lti.G_frame is not None:
+        raise CaseError(f"{what}: this planetary model has its carrier-frame (Coriolis, "
+                        f"centripetal) terms on, and the multi-frequency route does not carry "
+                        f"them; use route = 'single' (or 'auto'), or set "
+                        f"planetary[].carrier_frame_terms = false")
 
 
 @dataclass
@@ -182,6 +203,7 @@ def build_qp_speed_model(case, settings: SweepSettings = SweepSettings(), *, qp_
     if truncation not in TRUNCATIONS:
         raise CaseError(f"qp_truncation = {truncation!r}: allowed {', '.join(TRUNCATIONS)}")
     model = build_lti_model(case)
+    refuse_frame_terms(model, "the multi-frequency model")
     samples = int(settings.samples) | 1
     qs = build_quasi_periodic_system(model, speed=1.0, torque=settings.torque, samples=samples,
                                      revolution_samples=revolution_samples, slices=settings.slices)
