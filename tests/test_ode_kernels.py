@@ -366,3 +366,84 @@ def test_modal_preconditioner_solves_the_newton_system(springs):
         J = m.jac(tau, y, mode, frozen=True)
         ref = np.linalg.solve(np.eye(2 * n) - gamma * J, r)
         assert np.max(np.abs(z - ref)) <= 1e-11 * np.max(np.abs(ref))
+
+
+def _pack(m, mode, Kc=None, max_norm=1e3):
+    from solvers.ode import packed_kernels as pk
+    return pk.ModalPack(m.k_orders, np.diag(m.MiD[0]).copy(), np.diag(m.MiC).copy(), m.MiU,
+                        m.Kc if Kc is None else Kc, m.V, m.f_orders, m.MiF, m.B, m.MiBt, m.S,
+                        m.clearance, 2.0, 0.7, mode, True, 2 * m.n_springs, max_norm)
+
+
+@pytest.mark.parametrize("diagonal", [False, True])
+def test_packed_modal_callbacks_match_the_unpacked_kernels(diagonal):
+    """The packed callbacks (one buffer, phase tau = 2 t + 0.7) equal the unpacked kernels:
+    the right-hand side rhs_modal_cached to 1e-13 relative (round-off of n = 6 sums; with
+    the core replaced by its diagonal, the diagonal-core kernel against rhs_modal_cached on
+    that same core), the root functions exactly; a mode switched in the pack's ``mode`` view
+    is what the kernels use; the counters count the calls."""
+    from solvers.ode import packed_kernels as pk
+    m = compile_system(_modal_system(), low_rank=True)
+    Kc = m.Kc
+    if diagonal:
+        Kc = np.ascontiguousarray(Kc * np.eye(Kc.shape[1])[None])
+    assert pk.diagonal_core(m.Kc) is False and pk.diagonal_core(Kc) is diagonal
+    pack = _pack(m, [1, 0], Kc)
+    assert pack.diagonal_core is diagonal
+    rng = np.random.default_rng(9)
+    cache_tau, core = np.full(1, -1e300), np.zeros(Kc.shape[1:])
+    kd, cd = np.diag(m.MiD[0]).copy(), np.diag(m.MiC).copy()
+    for t, mode in ((0.1, [1, 0]), (0.1, [-1, 1]), (1.3, [-1, 1]), (-2.0, [0, 0])):
+        pack.mode[:] = mode
+        y = rng.normal(size=2 * m.n)
+        ref, got = np.empty(2 * m.n), np.empty(2 * m.n)
+        rk.rhs_modal_cached(2 * t + 0.7, y, m.k_orders, kd, m.MiU, Kc, m.V, m.f_orders, m.MiF,
+                            cd, m.B, m.MiBt, m.S, m.clearance, np.array(mode), True, cache_tau,
+                            core, ref)
+        pk.modal_rhs(t, y, got, pack.F, pack.I)
+        assert np.max(np.abs(got - ref)) <= 1e-13 * np.max(np.abs(ref))
+        g_ref, g = np.empty(2 * m.n_springs + 1), np.empty(2 * m.n_springs + 1)
+        rk.root_functions(2 * t + 0.7, y, m.B, m.S, m.clearance, np.array(mode),
+                          2 * m.n_springs, 1e3, g_ref)
+        pk.modal_root(t, y, g, pack.F, pack.I)
+        assert np.array_equal(g, g_ref)
+    assert pack.counts() == (4, 0, 4, 0)
+
+
+@pytest.mark.parametrize("springs", [True, False])
+@pytest.mark.parametrize("diagonal", [False, True])
+def test_packed_modal_preconditioner_solves_the_newton_system(springs, diagonal):
+    """modal_psetup / modal_psolve on the packed model (without springs the two-pass
+    mesh_only_solve, with them schur_kernels.modal_solve) solve (I - gamma J) z = r with the
+    dense Jacobian of the same model like numpy.linalg.solve, to 1e-11 relative (round-off;
+    cond < 1e4 here); a setup with jok reuses the Jacobian at a new gamma."""
+    from solvers.ode import packed_kernels as pk
+    m = compile_system(_modal_system(springs=springs), low_rank=True)
+    Kc = m.Kc
+    if diagonal:
+        Kc = np.ascontiguousarray(Kc * np.eye(Kc.shape[1])[None])
+    nc = m.n_springs
+    pack = _pack(m, [1, -1][:nc], Kc)
+    rng = np.random.default_rng(12)
+    n = m.n
+    y = rng.normal(size=2 * n)
+    K0 = np.diag(np.diag(m.MiD[0]))
+    for t, gamma, jok in ((0.2, 0.05, False), (0.2, 0.3, True), (1.9, 0.3, False)):
+        assert pk.modal_psetup(t, y, jok, gamma, pack.F, pack.I) == 0
+        r, z = rng.normal(size=2 * n), np.empty(2 * n)
+        pk.modal_psolve(r, z, gamma, pack.F, pack.I)
+        tau = 2 * t + 0.7
+        w = np.empty(1 + 2 * len(m.k_orders))
+        rk.phase_weights(tau, m.k_orders, w)
+        A = K0 + m.MiU @ np.einsum("m,mij->ij", w[1:], Kc) @ m.V.T
+        Bc = np.diag(np.diag(m.MiC))
+        if nc:
+            f, ka, ca = np.empty(nc), np.empty(nc), np.empty(nc)
+            rk.spring_forces(tau, y[:n], y[n:], m.B, m.S, m.clearance, np.array([1, -1]), True,
+                             f, ka, ca)
+            A = A + m.MiBt @ np.diag(ka) @ m.B
+            Bc = Bc + m.MiBt @ np.diag(ca) @ m.B
+        J = np.block([[np.zeros((n, n)), np.eye(n)], [-A, -Bc]])
+        ref = np.linalg.solve(np.eye(2 * n) - gamma * J, r)
+        assert np.max(np.abs(z - ref)) <= 1e-11 * np.max(np.abs(ref))
+    assert pack.counts()[1] == 2 and pack.counts()[3] == 3

@@ -44,6 +44,7 @@ from __future__ import annotations
 import numpy as np
 
 from solvers.ode import rhs_kernels as rk
+from solvers.ode import packed_kernels as pk
 from solvers.ode import schur_kernels as sk
 from solvers.ode.events import ModeSwitcher
 from solvers.ode.model import NonFiniteForce
@@ -97,6 +98,30 @@ def run(spec):
     cache_tau = np.full(1, -1e300)
     core = np.zeros((Kc.shape[1], Kc.shape[2]))
     kd, cd = np.ascontiguousarray(np.diag(MiD[0])), np.ascontiguousarray(np.diag(MiC))
+
+    pack = None
+    if diagonal:                          # one compiled call per callback (packed_kernels)
+        pack = pk.ModalPack(ko, kd, cd, MiU, Kc, V, fo, MiF, B, MiBt, S, cl, w, tau0, mode,
+                            frozen, 2 * nc, max_norm)
+        mode = pack.mode                  # the kernels' modes: switched in place at events
+        PF, PI = pack.F, pack.I
+        modal_rhs, modal_root = pk.modal_rhs, pk.modal_root
+
+    def packed_rhs(t, y, ydot):
+        try:
+            modal_rhs(t, y, ydot, PF, PI)
+        except BaseException as exc:          # never let it cross into C
+            caught.append(exc)
+            return -1
+        return 0
+
+    def packed_root(t, y, g):
+        try:
+            modal_root(t, y, g, PF, PI)
+        except BaseException as exc:
+            caught.append(exc)
+            return -1
+        return 0
 
     def rhs(t, y, ydot):
         try:
@@ -171,6 +196,27 @@ def run(spec):
 
         lin_opts = dict(linsolver="spgmr", precond_type="left", prec_setupfn=psetup,
                         prec_solvefn=psolve, maxl=int(o["krylov_dim"]))
+    elif lin == "modal" and pack is not None:
+        modal_psetup, modal_psolve = pk.modal_psetup, pk.modal_psolve
+
+        def psetup(t, y, jok, jcur, gamma):
+            try:
+                jcur.value = not jok
+                return modal_psetup(t, y, jok, gamma, PF, PI)
+            except BaseException as exc:
+                caught.append(exc)
+                return -1
+
+        def psolve(t, y, r, z, gamma, delta, lr):
+            try:
+                modal_psolve(r, z, gamma, PF, PI)
+            except BaseException as exc:
+                caught.append(exc)
+                return -1
+            return 0
+
+        lin_opts = dict(linsolver="spgmr", precond_type="left", prec_setupfn=psetup,
+                        prec_solvefn=psolve, maxl=int(o["krylov_dim"]))
     elif lin == "modal":
         q, nc_all = Kc.shape[2], model.n_springs
         R = np.ascontiguousarray(np.concatenate([V, model.Bt], axis=1))
@@ -216,11 +262,13 @@ def run(spec):
         messages.append(f"{function.decode(errors='replace')}: {msg.decode(errors='replace')}"
                         if isinstance(msg, bytes) else str(msg))
 
-    solver = ode("cvode", rhs, old_api=False, lmm_type="BDF", nonlinsolver="newton",
+    solver = ode("cvode", rhs if pack is None else packed_rhs, old_api=False, lmm_type="BDF",
+                 nonlinsolver="newton",
                  rtol=spec.rtol, atol=spec.atol,
                  max_step_size=spec.max_step if np.isfinite(spec.max_step) else 0.0,
                  max_steps=int(o["max_steps"]), order=int(o["max_order"]),
-                 first_step_size=float(o["first_step"]), rootfn=root, nr_rootfns=2 * nc + 1,
+                 first_step_size=float(o["first_step"]),
+                 rootfn=root if pack is None else packed_root, nr_rootfns=2 * nc + 1,
                  err_handler=err_handler, **lin_opts)
     builder = TrajectoryBuilder(n, model.system.outputs)
     switcher = ModeSwitcher(builder, 1e-14 * max(1.0, abs(spec.t1)))
@@ -246,6 +294,11 @@ def run(spec):
 
     def finish(status, message=""):
         harvest()
+        if pack is not None:
+            c = pack.counts()
+            count[0], count[2] = c[0], c[2]
+            if lin == "modal":
+                count[1] = c[1]
         stats["n_rhs"], stats["n_jac"] = int(count[0]), int(count[1])
         stats["n_events"] = switcher.n_events
         builder.set_final(t, y[:n], y[n:], mode)
