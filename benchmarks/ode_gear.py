@@ -10,7 +10,11 @@ samples per period.
 Every run's error is measured against a tight independent reference (scipy DOP853 at rtol
 1e-12): ``max |x - x_ref| / max |x_ref - x0|`` over the modal state, and the same for the DTE.
 The adaptive backends run at rtol 1e-8; newmark's fixed step is tuned (second-order rule, then
-checked) until its state error is at most the larger of the adaptive errors. Times are the best
+checked) until its state error is at most the larger of the adaptive errors. The headline
+ratio is at equal accuracy (``equal_error`` in the JSON): scipy BDF at rtol 1e-8, CVODE at the
+loosest rtol (atol follows it) whose state error against the same reference is at most
+scipy's (error taken proportional to the tolerance, a few tries), then the two timed
+alternately so that a change of load hits both. Times are the best
 of a few repeats after a warm-up (numba compilation excluded); the integrators limit BLAS to one
 thread. Ratios are to scipy BDF measured in the same run. Output:
 ``benchmarks/results/ode_gear.json``.
@@ -75,7 +79,9 @@ def bench(config, periods, repeats, have_cvode, newmark=True):
     runs, ratios, t_ref = compare_backends(
         m, x0, T, periods, repeats, have_cvode, errs, f"{config:6s}", cvode_runs,
         newmark_start=512, newmark_tries=8, cap=20.0,
-        extra=lambda: {"load_avg_after": os.getloadavg()[0]}, newmark=newmark)
+        extra=lambda: {"load_avg_after": os.getloadavg()[0]}, newmark=newmark,
+        matched=("cvode",) if have_cvode else ())
+    eq = runs.pop("equal_error", None)
     out = {"config": config, "n_modes": int(gs.system.n), "max_frequency_hz": CONFIGS[config],
            "highest_mode_hz": float(gs.frequencies_hz[-1]), "low_rank_of_K_variation":
            m.low_rank, "period_s": T, "periods": periods,
@@ -84,9 +90,16 @@ def bench(config, periods, repeats, have_cvode, newmark=True):
            "speedup_cpu_vs_scipy_BDF": {k: v["speedup_cpu_vs_scipy_BDF"] for k, v in
                                         runs.items() if k != "scipy-BDF"}}
     if have_cvode:
-        out["target_cvode_5x_scipy_BDF_met"] = bool(ratios["cvode"] >= 5.0)
+        c = eq["cvode"]
+        out["equal_error"] = {
+            "method": "cvode at the loosest rtol whose error is at most scipy BDF's at rtol "
+                      f"{RTOL:g}; the two timed alternately, best of {repeats}",
+            "load_avg_after": os.getloadavg()[0], "runs": eq,
+            "speedup_vs_scipy_BDF": c["speedup_vs_scipy_BDF"],
+            "speedup_cpu_vs_scipy_BDF": c["speedup_cpu_vs_scipy_BDF"]}
+        out["target_cvode_5x_scipy_BDF_met"] = bool(c["speedup_vs_scipy_BDF"] >= 5.0)
         out["target_cvode_5x_scipy_BDF_met_cpu_time"] = bool(
-            out["speedup_cpu_vs_scipy_BDF"]["cvode"] >= 5.0)
+            c["speedup_cpu_vs_scipy_BDF"] >= 5.0)
     return out
 
 
@@ -114,7 +127,12 @@ def main(argv=None):
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(result, indent=2))
     for c in result["cases"]:
-        print(f"{c['config']} ({c['n_modes']} modes): speed-up vs scipy BDF " +
+        if "equal_error" in c:
+            e = c["equal_error"]
+            print(f"{c['config']} ({c['n_modes']} modes): cvode vs scipy BDF at equal error "
+                  f"{e['speedup_cpu_vs_scipy_BDF']:.2f}x CPU, {e['speedup_vs_scipy_BDF']:.2f}x "
+                  f"wall (load {e['load_avg_after']:.1f})")
+        print(f"{c['config']} ({c['n_modes']} modes): speed-up vs scipy BDF at rtol {RTOL:g} " +
               ", ".join(f"{k} {v:.2f}x" for k, v in c["speedup_vs_scipy_BDF"].items()) +
               "; by CPU time " + ", ".join(f"{k} {v:.2f}x" for k, v in
                                            c["speedup_cpu_vs_scipy_BDF"].items()))
