@@ -7,7 +7,11 @@ GMRES linear solver) through scikits.odes.
   phase is kept (:func:`~solvers.ode.rhs_kernels.rhs_first_order_cached`: the Newton
   iterations and Jacobian-vector products of a step share one time), and in modal coordinates
   (:func:`modal_structure` to ``MODAL_RHS_TOL``) the mean stiffness and damping are applied as
-  diagonals (:func:`~solvers.ode.rhs_kernels.rhs_modal_cached`).
+  diagonals (:func:`~solvers.ode.rhs_kernels.rhs_modal_cached`). On that modal path every
+  callback (right-hand side, root functions, the ``"modal"`` preconditioner's setup and solve)
+  is one numba call on the model packed in two flat buffers
+  (:mod:`solvers.ode.packed_kernels`: numba's type check of each of 14-19 arguments cost more
+  than the work), with a diagonal low-rank core where the factorisation gives one.
 * Linear solver ``options["linear_solver"]``:
 
   - ``"auto"`` (default): ``"modal"`` where :func:`modal_structure` allows it, else
