@@ -447,3 +447,23 @@ def test_packed_modal_preconditioner_solves_the_newton_system(springs, diagonal)
         ref = np.linalg.solve(np.eye(2 * n) - gamma * J, r)
         assert np.max(np.abs(z - ref)) <= 1e-11 * np.max(np.abs(ref))
     assert pack.counts()[1] == 2 and pack.counts()[3] == 3
+
+
+def test_packed_modal_path_integrates_springs_with_events_like_scipy():
+    """CVODE on the packed modal path (default "modal" solver, diagonal modal matrices; two
+    dead-zone springs, one with a back side, events located) against scipy BDF over 3
+    periods from rest, both at rtol 1e-9: the same contact switches (16) and the states within
+    1e-7 of their range (measured 6.4e-10, each backend erring by about its tolerance; with
+    the spring modes not switched in the pack the check fails)."""
+    from conftest import need_cvode
+    from solvers.ode import integrate
+    need_cvode()
+    m = compile_system(_modal_system(), low_rank=True)
+    t_eval = np.linspace(0.0, 3 * m.period, 301)
+    x0 = np.zeros(m.n)
+    cv = integrate(m, (0.0, t_eval[-1]), x0, backend="cvode", t_eval=t_eval, rtol=1e-9)
+    sc = integrate(m, (0.0, t_eval[-1]), x0, backend="scipy", t_eval=t_eval, rtol=1e-9)
+    assert cv.stats["linear_solver"] == "modal"
+    assert cv.stats["n_events"] == sc.stats["n_events"] > 0
+    span = np.max(np.abs(sc.x - sc.x[0]))
+    assert np.max(np.abs(cv.x - sc.x)) <= 1e-7 * span
