@@ -11,10 +11,12 @@ Every run's error is measured against a tight independent reference (scipy DOP85
 1e-12): ``max |x - x_ref| / max |x_ref - x0|`` over the modal state, and the same for the DTE.
 The adaptive backends run at rtol 1e-8; newmark's fixed step is tuned (second-order rule, then
 checked) until its state error is at most the larger of the adaptive errors. The headline
-ratio is at equal accuracy (``equal_error`` in the JSON): scipy BDF at rtol 1e-8, CVODE at the
-loosest rtol (atol follows it) whose state error against the same reference is at most
-scipy's (error taken proportional to the tolerance, a few tries), then the two timed
-alternately so that a change of load hits both. Times are the best
+ratio is at equal accuracy (``equal_error`` in the JSON): both solvers run at rtol 1e-8 times
+0.5, 0.7, 1, 1.4 and 2 (atol follows rtol); the target is scipy BDF's state error at rtol 1e-8;
+each solver takes its run with the fewest steps among those whose error against the same
+reference is at most the target (the error is not monotone in the tolerance; scipy's 1e-8
+run qualifies by definition); then the two are timed alternately so that a change of load
+hits both. Times are the best
 of a few repeats after a warm-up (numba compilation excluded); the integrators limit BLAS to one
 thread. Ratios are to scipy BDF measured in the same run. Output:
 ``benchmarks/results/ode_gear.json``.
@@ -38,7 +40,14 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
+# One BLAS thread for the whole process, set before numpy loads OpenBLAS: the integrators
+# limit BLAS to one thread anyway, but the error measurements between runs (``tr.x @ row``)
+# woke OpenBLAS's worker threads, whose spin-wait then ran beside the next timed run (process
+# CPU time above its wall time, and a sibling hyperthread taken).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -92,8 +101,10 @@ def bench(config, periods, repeats, have_cvode, newmark=True):
     if have_cvode:
         c = eq["cvode"]
         out["equal_error"] = {
-            "method": "cvode at the loosest rtol whose error is at most scipy BDF's at rtol "
-                      f"{RTOL:g}; the two timed alternately, best of {repeats}",
+            "method": "both solvers at rtol 1e-8 x (0.5, 0.7, 1, 1.4, 2); target: scipy BDF's "
+                      f"error at rtol {RTOL:g}; each takes its run with the fewest steps among "
+                      "those at most at the target; the two timed alternately, best of "
+                      f"{repeats}",
             "load_avg_after": os.getloadavg()[0], "runs": eq,
             "speedup_vs_scipy_BDF": c["speedup_vs_scipy_BDF"],
             "speedup_cpu_vs_scipy_BDF": c["speedup_cpu_vs_scipy_BDF"]}

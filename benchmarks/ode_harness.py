@@ -43,34 +43,21 @@ def versions(have_cvode) -> dict:
     return out
 
 
-def match_error(run_rtol, error_of, target, rtol0, err0, tries=6):
-    """The loosest rtol (atol follows it) found whose error is at most ``target``.
+#: Tolerances (times RTOL) at which :func:`equal_accuracy` runs every solver.
+RTOL_GRID = (0.5, 0.7, 1.0, 1.4, 2.0)
 
-    ``run_rtol(rtol) -> trajectory``, ``error_of(trajectory) -> float``; starts from the
-    measured ``err0`` at ``rtol0`` and assumes the error proportional to the tolerance,
-    aiming 5 % below the target (then 10 % below the last miss). Returns
-    ``(rtol, error, tuning)`` with every try.
+
+def equal_accuracy(m, x0, T, periods, repeats, errors, ref, cvode_runs, label):
+    """scipy BDF and the ``cvode_runs`` at equal accuracy.
+
+    Every solver runs at the same tolerances ``RTOL * RTOL_GRID`` (atol follows rtol); the
+    target is scipy BDF's error at ``RTOL``; each solver takes, among its own runs whose error
+    is at most the target, the one with the fewest steps (the error is not monotone in the
+    tolerance, so neither the loosest nor the nominal tolerance is the cheapest; scipy's run at
+    ``RTOL`` qualifies by definition, and both get the same choice). The chosen runs are then
+    timed alternately ``repeats`` times (best CPU and wall time of each), so that load changes
+    hit both alike. Returns a dict per run, each with its ``work_precision`` points.
     """
-    tuning = [{"rtol": rtol0, "error": err0}]
-    best = (rtol0, err0) if err0 <= target else None
-    rtol, err = rtol0, err0
-    for _ in range(tries):
-        rtol = rtol * 0.95 * target / err if err <= target else rtol * 0.9 * target / err
-        err = error_of(run_rtol(rtol))
-        tuning.append({"rtol": rtol, "error": err})
-        if err <= target and (best is None or rtol > best[0]):
-            best = (rtol, err)
-        if best is not None and 0.85 * target <= best[1] <= target:
-            break
-    if best is None:
-        raise RuntimeError(f"no rtol reached the error {target:.3g}: {tuning}")
-    return best[0], best[1], tuning
-
-
-def equal_accuracy(m, x0, T, periods, repeats, errors, ref, base_error, cvode_runs, label):
-    """CVODE at the loosest rtol whose error is at most scipy BDF's (``base_error``, at
-    ``RTOL``), then scipy BDF and those runs timed alternately ``repeats`` times (best CPU and
-    wall time of each), so that load changes hit both alike. Returns a dict per run."""
     t_eval = np.linspace(0.0, periods * T, 32 * periods + 1)
     span = (0.0, t_eval[-1])
 
@@ -78,13 +65,26 @@ def equal_accuracy(m, x0, T, periods, repeats, errors, ref, base_error, cvode_ru
         return integrate(m, span, x0, backend=backend, t_eval=t_eval, rtol=rtol,
                          options=options)
 
-    plan = [("scipy-BDF", "scipy", RTOL, None, {})]
-    for name, options, fields in cvode_runs:
-        e0 = errors(run("cvode", RTOL, options), ref)["error"]
-        rtol, err, tuning = match_error(lambda r, o=options: run("cvode", r, o),
-                                        lambda tr: errors(tr, ref)["error"], base_error,
-                                        RTOL, e0)
-        plan.append((name, "cvode", rtol, options, {"tuning": tuning, **fields}))
+    solvers = [("scipy-BDF", "scipy", None, {})] + [(name, "cvode", options, fields)
+                                                   for name, options, fields in cvode_runs]
+    curves = {}
+    for name, backend, options, _ in solvers:
+        pts = []
+        for f in RTOL_GRID:
+            tr = run(backend, RTOL * f, options)
+            pts.append({"rtol": RTOL * f, "error": errors(tr, ref)["error"],
+                        "n_steps": tr.n_steps})
+        curves[name] = pts
+    target = next(p["error"] for p in curves["scipy-BDF"] if p["rtol"] == RTOL)
+    plan = []
+    for name, backend, options, fields in solvers:
+        ok = [p for p in curves[name] if p["error"] <= target]
+        if not ok:
+            raise RuntimeError(f"{name}: no tolerance of {RTOL_GRID} x {RTOL:g} reached the "
+                               f"error {target:.3g}: {curves[name]}")
+        pick = min(ok, key=lambda p: p["n_steps"])
+        plan.append((name, backend, pick["rtol"], options,
+                     {"work_precision": curves[name], "target_error": target, **fields}))
     best = {name: [np.inf, np.inf, None] for name, *_ in plan}
     for _ in range(repeats):
         for name, backend, rtol, options, _f in plan:
@@ -104,7 +104,7 @@ def equal_accuracy(m, x0, T, periods, repeats, errors, ref, base_error, cvode_ru
     for name, v in out.items():
         v["speedup_vs_scipy_BDF"] = base["wall_time_s"] / v["wall_time_s"]
         v["speedup_cpu_vs_scipy_BDF"] = base["cpu_time_s"] / v["cpu_time_s"]
-        print(f"  {label} equal error {name:16s} rtol {v['rtol']:.3g}  {v['wall_time_s']:7.3f} s"
+        print(f"  {label} equal error {name:12s} rtol {v['rtol']:.3g}  {v['wall_time_s']:7.3f} s"
               f" (cpu {v['cpu_time_s']:7.3f} s)  error {v['error']:.3e}  steps {v['n_steps']}"
               f"  x{v['speedup_cpu_vs_scipy_BDF']:.2f} cpu, x{v['speedup_vs_scipy_BDF']:.2f} "
               "wall", flush=True)
@@ -156,7 +156,6 @@ def compare_backends(m, x0, T, periods, repeats, have_cvode, errors, label, cvod
     eq = None
     if have_cvode and matched:
         eq = equal_accuracy(m, x0, T, periods, repeats, errors, ref,
-                            runs["scipy-BDF"]["error"],
                             [c for c in cvode_runs if c[0] in matched], label)
     if not newmark:
         base = runs["scipy-BDF"]["wall_time_s"]
