@@ -10,7 +10,13 @@ samples per period.
 Every run's error is measured against a tight independent reference (scipy DOP853 at rtol
 1e-12): ``max |x - x_ref| / max |x_ref - x0|`` over the modal state, and the same for the DTE.
 The adaptive backends run at rtol 1e-8; newmark's fixed step is tuned (second-order rule, then
-checked) until its state error is at most the larger of the adaptive errors. Times are the best
+checked) until its state error is at most the larger of the adaptive errors. The headline
+ratio is at equal accuracy (``equal_error`` in the JSON): both solvers run at rtol 1e-8 times
+0.5, 0.7, 1, 1.4 and 2 (atol follows rtol); the target is scipy BDF's state error at rtol 1e-8;
+each solver takes its run with the fewest steps among those whose error against the same
+reference is at most the target (the error is not monotone in the tolerance; scipy's 1e-8
+run qualifies by definition); then the two are timed alternately so that a change of load
+hits both. Times are the best
 of a few repeats after a warm-up (numba compilation excluded); the integrators limit BLAS to one
 thread. Ratios are to scipy BDF measured in the same run. Output:
 ``benchmarks/results/ode_gear.json``.
@@ -34,7 +40,14 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
+# One BLAS thread for the whole process, set before numpy loads OpenBLAS: the integrators
+# limit BLAS to one thread anyway, but the error measurements between runs (``tr.x @ row``)
+# woke OpenBLAS's worker threads, whose spin-wait then ran beside the next timed run (process
+# CPU time above its wall time, and a sibling hyperthread taken).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -75,7 +88,9 @@ def bench(config, periods, repeats, have_cvode, newmark=True):
     runs, ratios, t_ref = compare_backends(
         m, x0, T, periods, repeats, have_cvode, errs, f"{config:6s}", cvode_runs,
         newmark_start=512, newmark_tries=8, cap=20.0,
-        extra=lambda: {"load_avg_after": os.getloadavg()[0]}, newmark=newmark)
+        extra=lambda: {"load_avg_after": os.getloadavg()[0]}, newmark=newmark,
+        matched=("cvode",) if have_cvode else ())
+    eq = runs.pop("equal_error", None)
     out = {"config": config, "n_modes": int(gs.system.n), "max_frequency_hz": CONFIGS[config],
            "highest_mode_hz": float(gs.frequencies_hz[-1]), "low_rank_of_K_variation":
            m.low_rank, "period_s": T, "periods": periods,
@@ -84,9 +99,18 @@ def bench(config, periods, repeats, have_cvode, newmark=True):
            "speedup_cpu_vs_scipy_BDF": {k: v["speedup_cpu_vs_scipy_BDF"] for k, v in
                                         runs.items() if k != "scipy-BDF"}}
     if have_cvode:
-        out["target_cvode_5x_scipy_BDF_met"] = bool(ratios["cvode"] >= 5.0)
+        c = eq["cvode"]
+        out["equal_error"] = {
+            "method": "both solvers at rtol 1e-8 x (0.5, 0.7, 1, 1.4, 2); target: scipy BDF's "
+                      f"error at rtol {RTOL:g}; each takes its run with the fewest steps among "
+                      "those at most at the target; the two timed alternately, best of "
+                      f"{repeats}",
+            "load_avg_after": os.getloadavg()[0], "runs": eq,
+            "speedup_vs_scipy_BDF": c["speedup_vs_scipy_BDF"],
+            "speedup_cpu_vs_scipy_BDF": c["speedup_cpu_vs_scipy_BDF"]}
+        out["target_cvode_5x_scipy_BDF_met"] = bool(c["speedup_vs_scipy_BDF"] >= 5.0)
         out["target_cvode_5x_scipy_BDF_met_cpu_time"] = bool(
-            out["speedup_cpu_vs_scipy_BDF"]["cvode"] >= 5.0)
+            c["speedup_cpu_vs_scipy_BDF"] >= 5.0)
     return out
 
 
@@ -114,7 +138,12 @@ def main(argv=None):
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(result, indent=2))
     for c in result["cases"]:
-        print(f"{c['config']} ({c['n_modes']} modes): speed-up vs scipy BDF " +
+        if "equal_error" in c:
+            e = c["equal_error"]
+            print(f"{c['config']} ({c['n_modes']} modes): cvode vs scipy BDF at equal error "
+                  f"{e['speedup_cpu_vs_scipy_BDF']:.2f}x CPU, {e['speedup_vs_scipy_BDF']:.2f}x "
+                  f"wall (load {e['load_avg_after']:.1f})")
+        print(f"{c['config']} ({c['n_modes']} modes): speed-up vs scipy BDF at rtol {RTOL:g} " +
               ", ".join(f"{k} {v:.2f}x" for k, v in c["speedup_vs_scipy_BDF"].items()) +
               "; by CPU time " + ", ".join(f"{k} {v:.2f}x" for k, v in
                                            c["speedup_cpu_vs_scipy_BDF"].items()))
