@@ -231,6 +231,57 @@ def _solve(rhs, y, wk, M, C, D, U, V, W, cm, ck, cc, Ji, Z, P, Jd, piv, low, s, 
 
 
 @njit(cache=True, fastmath=True)
+def _outputs(Bout, x, Y, p):
+    """``Y[p] = Bout x`` (the recorded outputs at one time)."""
+    for o in range(Bout.shape[0]):
+        s = 0.0
+        for j in range(x.shape[0]):
+            s += Bout[o, j] * x[j]
+        Y[p, o] = s
+
+
+@njit(cache=True, fastmath=True)
+def _start_outputs(t_out, t0, Bout, x, Y):
+    """Record the outputs due at or before ``t0`` from the start state; the next index."""
+    p = 0
+    while p < t_out.shape[0] and t_out[p] <= t0:
+        _outputs(Bout, x, Y, p)
+        p += 1
+    return p
+
+
+@njit(cache=True, fastmath=True)
+def _time_grid(t0, t1, h):
+    """``(n_grid, t_last, n_total)``: whole steps of ``h`` in ``[t0, t1]``, the time after
+    them, and the steps with the short tail step (if the tail is over ``1e-9 h``)."""
+    n_grid = int(np.floor((t1 - t0) / h * (1 + 1e-12)))
+    t_last = t0 + n_grid * h
+    return n_grid, t_last, n_grid + (1 if t1 - t_last > 1e-9 * h else 0)
+
+
+@njit(cache=True, fastmath=True)
+def _step_outputs(p, t_out, tn, t_next, hh, last, x, v, x1, v1, xo, Bout, Y):
+    """Record the outputs due in the step ``(tn, t_next]`` (the last step also takes those
+    within ``1e-9 hh`` past its end) by cubic Hermite interpolation of the displacement
+    between ``(x, v)`` and ``(x1, v1)``; the next output index."""
+    while p < t_out.shape[0] and t_out[p] <= t_next + (1e-9 * hh if last else 0.0):
+        s_ = (t_out[p] - tn) / hh
+        if s_ > 1.0:
+            s_ = 1.0
+        s2 = s_ * s_
+        s3 = s2 * s_
+        h00 = 2 * s3 - 3 * s2 + 1
+        h10 = (s3 - 2 * s2 + s_) * hh
+        h01 = -2 * s3 + 3 * s2
+        h11 = (s3 - s2) * hh
+        for i in range(x.shape[0]):
+            xo[i] = h00 * x[i] + h10 * v[i] + h01 * x1[i] + h11 * v1[i]
+        _outputs(Bout, xo, Y, p)
+        p += 1
+    return p
+
+
+@njit(cache=True, fastmath=True)
 def sweep_advance(t0, t1, h, omega0, alpha, x, v, M, m_identity, C, k_orders, D, U, Kc, V,
                   f_orders, Gf, Qf, params, t_out, Bout, Y, max_norm, info):
     """Integrate the linear system from ``t0`` to ``t1`` under the ramp phase, updating
@@ -288,8 +339,6 @@ def sweep_advance(t0, t1, h, omega0, alpha, x, v, M, m_identity, C, k_orders, D,
     v1 = np.empty(n)
     rhs = np.empty(n)
     xo = np.empty(n)
-    n_out = t_out.shape[0]
-    n_y = Bout.shape[0]
     KcT = np.empty((r * q, Kc.shape[0]))
     for m in range(Kc.shape[0]):
         for i in range(r):
@@ -319,18 +368,8 @@ def sweep_advance(t0, t1, h, omega0, alpha, x, v, M, m_identity, C, k_orders, D,
     for i in range(n):
         a[i] = -R[i]
     lu_solve(Mlu, piv, a)
-    p = 0
-    while p < n_out and t_out[p] <= t0:
-        for o in range(n_y):
-            s = 0.0
-            for j in range(n):
-                s += Bout[o, j] * x[j]
-            Y[p, o] = s
-        p += 1
-    n_grid = int(np.floor((t1 - t0) / h * (1 + 1e-12)))
-    t_last = t0 + n_grid * h
-    tail = t1 - t_last > 1e-9 * h
-    n_total = n_grid + (1 if tail else 0)
+    p = _start_outputs(t_out, t0, Bout, x, Y)
+    n_grid, t_last, n_total = _time_grid(t0, t1, h)
     hh = h
     if low:
         _prepare(M, C, D, U, V, cm, (1.0 - af) * beta * hh * hh, (1.0 - af) * gamma * hh,
@@ -377,25 +416,8 @@ def sweep_advance(t0, t1, h, omega0, alpha, x, v, M, m_identity, C, k_orders, D,
             info[0] = k
             info[1] = tn
             return DIVERGED
-        last = k == n_total - 1
-        while p < n_out and t_out[p] <= t_next + (1e-9 * hh if last else 0.0):
-            s_ = (t_out[p] - tn) / hh
-            if s_ > 1.0:
-                s_ = 1.0
-            s2 = s_ * s_
-            s3 = s2 * s_
-            h00 = 2 * s3 - 3 * s2 + 1
-            h10 = s3 - 2 * s2 + s_
-            h01 = -2 * s3 + 3 * s2
-            h11 = s3 - s2
-            for i in range(n):
-                xo[i] = h00 * x[i] + h10 * hh * v[i] + h01 * x1[i] + h11 * hh * v1[i]
-            for o in range(n_y):
-                s = 0.0
-                for j in range(n):
-                    s += Bout[o, j] * xo[j]
-                Y[p, o] = s
-            p += 1
+        p = _step_outputs(p, t_out, tn, t_next, hh, k == n_total - 1, x, v, x1, v1, xo,
+                          Bout, Y)
         for i in range(n):
             if m_identity:
                 s = cm * a1[i] + am * a[i]
@@ -531,25 +553,13 @@ def sweep_advance_dlr(t0, t1, h, omega0, alpha, x, v, k0, cd, UT, VT, Cc, tab, G
     v1 = np.empty(n)
     rhs = np.empty(n)
     xo = np.empty(n)
-    n_out = t_out.shape[0]
-    n_y = Bout.shape[0]
     # consistent start: a = -(C v + K x - F)
     _coefficients(sweep_tau(t0, omega0, alpha), tab, acc, W, Gf, kf, F)
     _force_dlr(k0, cd, UT, VT, W, Cc, F, x, v, zx, zv, cvec, R)
     for i in range(n):
         a[i] = -R[i]
-    p = 0
-    while p < n_out and t_out[p] <= t0:
-        for o in range(n_y):
-            s = 0.0
-            for j in range(n):
-                s += Bout[o, j] * x[j]
-            Y[p, o] = s
-        p += 1
-    n_grid = int(np.floor((t1 - t0) / h * (1 + 1e-12)))
-    t_last = t0 + n_grid * h
-    tail = t1 - t_last > 1e-9 * h
-    n_total = n_grid + (1 if tail else 0)
+    p = _start_outputs(t_out, t0, Bout, x, Y)
+    n_grid, t_last, n_total = _time_grid(t0, t1, h)
     hh = h
     _prepare_dlr(k0, cd, UT, VT, cm, (1.0 - af) * beta * hh * hh, (1.0 - af) * gamma * hh,
                  lam, ZT, P)
@@ -610,25 +620,8 @@ def sweep_advance_dlr(t0, t1, h, omega0, alpha, x, v, k0, cd, UT, VT, Cc, tab, G
             info[0] = k
             info[1] = tn
             return DIVERGED
-        last = k == n_total - 1
-        while p < n_out and t_out[p] <= t_next + (1e-9 * hh if last else 0.0):
-            s_ = (t_out[p] - tn) / hh
-            if s_ > 1.0:
-                s_ = 1.0
-            s2 = s_ * s_
-            s3 = s2 * s_
-            h00 = 2 * s3 - 3 * s2 + 1
-            h10 = (s3 - 2 * s2 + s_) * hh
-            h01 = -2 * s3 + 3 * s2
-            h11 = (s3 - s2) * hh
-            for i in range(n):
-                xo[i] = h00 * x[i] + h10 * v[i] + h01 * x1[i] + h11 * v1[i]
-            for o in range(n_y):
-                s = 0.0
-                for j in range(n):
-                    s += Bout[o, j] * xo[j]
-                Y[p, o] = s
-            p += 1
+        p = _step_outputs(p, t_out, tn, t_next, hh, k == n_total - 1, x, v, x1, v1, xo,
+                          Bout, Y)
         for i in range(n):
             R[i] = -(cm * a1[i] + am * a[i] + af * R[i]) / (1.0 - af)
             x[i] = x1[i]
