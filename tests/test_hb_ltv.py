@@ -292,3 +292,48 @@ def test_sweep_of_a_strongly_modulated_system_equals_the_dense_solve(monkeypatch
         ref = op.solve(method="dense")
         X = s.basis.to_complex(s.z)
         assert np.linalg.norm(X - ref) <= 1e-10 * np.linalg.norm(ref)
+
+
+@pytest.mark.parametrize("nu", [1, 2])
+def test_time_domain_stiffness_product_equals_the_harmonic_convolution(nu):
+    """The stepped chain (64 stiffness samples, so every harmonic up to 2H/nu couples) with
+    H = 20: the product through K(tau_j) on the FFT grid equals the convolution of the
+    harmonics and the assembled operator to 1e-13 (both are exact; what is left is the
+    round-off of two FFTs), for the forced (nu = 1) and a subharmonic (nu = 2) basis."""
+    system = stepped_chain()
+    basis = HarmonicBasis(system.n, 20, nu)
+    op = LTVOperator(system, basis)
+    assert op._time_domain and op.p >= 10 and op._grid >= 2 * 20 + nu * op.p + 1
+    rng = np.random.default_rng(1)
+    X = rng.normal(size=op.F.shape) + 1j * rng.normal(size=op.F.shape)
+    Y_time = op.apply(X)
+    op._time_domain = False
+    Y_conv = op.apply(X)
+    N = basis.size
+    Y_dense = (op.dense().reshape(N, N) @ X.reshape(-1)).reshape(X.shape)
+    scale = np.abs(Y_dense).max()
+    assert np.abs(Y_time - Y_conv).max() <= 1e-13 * scale
+    assert np.abs(Y_time - Y_dense).max() <= 1e-13 * scale
+
+
+@pytest.mark.parametrize("dtype", [float, complex])
+def test_shared_gmres_equals_the_direct_solve(dtype):
+    """solvers.gmres.gmres (the Krylov solver of the periodic HB and, compiled with a CSR
+    product, of the quasi-periodic one): a nonsymmetric system of 200 unknowns with a Jacobi
+    preconditioner, restarted every 15 products, reaches the 1e-12 residual and equals
+    numpy.linalg.solve to 1e-10; capped at 5 products it reports a residual above the target
+    (so the caller falls back)."""
+    from solvers.gmres import gmres
+    rng = np.random.default_rng(4)
+    N = 200
+    A = np.diag(np.linspace(1.0, 8.0, N)) + rng.normal(size=(N, N)) / np.sqrt(N)
+    if dtype is complex:
+        A = A + 1j * rng.normal(size=(N, N)) / np.sqrt(N)
+    b = rng.normal(size=N).astype(dtype)
+    d = 1.0 / np.diag(A)
+    x, res, its = gmres(lambda v: A @ v, b, lambda v: d * v, rtol=1e-12, restart=15)
+    ref = np.linalg.solve(A, b)
+    assert res <= 1e-12 and its > 15
+    assert np.abs(x - ref).max() <= 1e-10 * np.abs(ref).max()
+    x, res, its = gmres(lambda v: A @ v, b, lambda v: d * v, rtol=1e-12, max_products=5)
+    assert its == 5 and 1e-12 < res < 1.0

@@ -15,11 +15,17 @@ plus block-diagonal, and **block-banded** with half-bandwidth ``nu * p`` where `
 highest harmonic of ``K``. Harmonics in different residue classes ``k mod nu`` never couple,
 so each class is solved on its own with half-bandwidth ``p`` blocks.
 
+The matrix-free product (:meth:`LTVOperator.apply`) forms the stiffness part in the time domain
+for ``p >= 3`` (``K(tau_j) x(tau_j)`` on ``T >= 2H + nu p + 1`` points between an inverse FFT
+and an FFT: exact, no product harmonic aliases onto ``|k| <= H``), at ``T n^2`` real
+multiply-adds against ``(2H+1)(2p+1) n^2`` complex ones for the convolution of the harmonics.
+
 Solvers (:meth:`LTVOperator.solve`):
 
 * ``"banded"``: LAPACK banded LU with partial pivoting (``scipy.linalg.solve_banded``) per
   residue class: exact, cost ``O((2H+1) n^3 p^2)``;
-* ``"gmres"``: matrix-free GMRES, preconditioned by the exact inverse of the block diagonal
+* ``"gmres"``: matrix-free GMRES (:func:`solvers.gmres.gmres`, compiled Arnoldi steps),
+  preconditioned by the pencil inverse or the exact inverse of the block diagonal
   ``-(k Omega)^2 M + i k Omega C + K_0``; falls back to ``"banded"`` if it stalls;
 * ``"dense"``: ``numpy.linalg.solve`` on the assembled matrix (reference only).
 """
@@ -28,9 +34,10 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg as sla
-import scipy.sparse.linalg as spla
+import scipy.fft as sfft
 
 from ..errors import SolverError
+from ..gmres import gmres
 from .basis import HarmonicBasis
 
 _ZERO_HARMONIC = 1e-14   # relative size under which a stiffness harmonic is treated as absent
@@ -39,6 +46,10 @@ _ZERO_HARMONIC = 1e-14   # relative size under which a stiffness harmonic is tre
 #: time there (benchmarks/planetary.py). Solves converging within 40 products are unchanged.
 _RESTART = 200
 _MAX_PRODUCTS = 400      # GMRES products before the banded fallback (10 restarts of 40 before)
+#: Highest stiffness harmonic from which :meth:`LTVOperator.apply` multiplies by ``K(tau)`` in
+#: the time domain (FFT) instead of convolving the harmonics: below it the convolution's few
+#: shifted products are cheaper than two FFTs.
+_TIME_DOMAIN_MIN_P = 3
 
 
 def stiffness_and_forcing_harmonics(system, basis: HarmonicBasis):
@@ -92,8 +103,13 @@ class LTVOperator:
         self.p, self.Kh, self.F = harmonics
         p = self.p
         n = basis.n
-        # all stiffness harmonics side by side: one product gives every K_h X
-        self._KcatT = np.ascontiguousarray(np.transpose(self.Kh, (2, 0, 1)).reshape(n, (2 * p + 1) * n))
+        self._KcatT = None     # all K_h side by side (the harmonic-domain product)
+        self._Kt = None        # K(tau) on the product grid (the time-domain product)
+        # the stiffness product in the time domain where it is cheaper: T n^2 real
+        # multiply-adds on T >= 2H + nu p + 1 points (exact: no product harmonic aliases onto
+        # |k| <= H) against (2H+1)(2p+1) n^2 complex ones of the harmonic-domain convolution
+        self._grid = sfft.next_fast_len(2 * H + nu * p + 1)
+        self._time_domain = p >= _TIME_DOMAIN_MIN_P
 
     @property
     def D(self) -> np.ndarray:
@@ -112,9 +128,15 @@ class LTVOperator:
         return Y
 
     def _add_convolution(self, Y, X):
+        if self._time_domain:
+            self._add_convolution_time(Y, X)
+            return
         H, nu, p = self.basis.H, self.basis.nu, self.p
         L = 2 * H + 1
         n = X.shape[1]
+        if self._KcatT is None:
+            self._KcatT = np.ascontiguousarray(np.transpose(self.Kh, (2, 0, 1)).reshape(
+                n, (2 * p + 1) * n))
         Z = (X @ self._KcatT).reshape(L, 2 * p + 1, n)      # Z[m, p + h] = K_h X_m
         for h in range(-p, p + 1):
             s = nu * h
@@ -124,6 +146,33 @@ class LTVOperator:
                 Y[s:] += Z[: L - s, p + h]
             else:
                 Y[: L + s] += Z[-s:, p + h]
+
+    def stiffness_on_grid(self) -> np.ndarray:
+        """``K(tau_j)`` (real, (T, n, n)) at ``theta_j = 2 pi j / T`` of the time-domain
+        product, from the kept harmonics ``K_h`` (``K = sum_h K_h e^{i nu h theta}``)."""
+        if self._Kt is None:
+            T, nu, p = self._grid, self.basis.nu, self.p
+            A = np.zeros((T,) + self.Kh.shape[1:], complex)
+            for h in range(-p, p + 1):
+                A[(nu * h) % T] = self.Kh[p + h]
+            self._Kt = np.ascontiguousarray((T * sfft.ifft(A, axis=0)).real)
+        return self._Kt
+
+    def _add_convolution_time(self, Y, X):
+        """``Y_k += sum_h K_h X_{k - nu h}`` through the time domain: ``x(theta_j)`` by an
+        inverse FFT of the zero-padded harmonics, ``K(theta_j) x(theta_j)`` point by point,
+        and the harmonics ``|k| <= H`` of the product by an FFT (exact on ``T`` points)."""
+        H, T = self.basis.H, self._grid
+        L, n = X.shape
+        Kt = self.stiffness_on_grid()
+        Xp = np.zeros((T, n), complex)
+        Xp[:H + 1] = X[H:]
+        Xp[T - H:] = X[:H]
+        x = sfft.ifft(Xp, axis=0)                           # x_j / T
+        y = np.matmul(Kt, x.view(float).reshape(T, n, 2)).reshape(T, 2 * n).view(complex)
+        Yf = sfft.fft(y, axis=0)
+        Y[H:] += Yf[:H + 1]
+        Y[:H] += Yf[T - H:]
 
     def apply_domega(self, X: np.ndarray) -> np.ndarray:
         """``(dA/d omega) X``: only the dynamic-stiffness blocks depend on ``omega``."""
@@ -257,17 +306,11 @@ class LTVOperator:
         def matvec(v):
             return self.apply(v.reshape(shape)).reshape(-1)
 
-        A = spla.LinearOperator((N, N), matvec=matvec, dtype=complex)
-        P = spla.LinearOperator((N, N), matvec=precond, dtype=complex)
         b = rhs.reshape(-1)
         start = precond(b) if x0 is None else np.asarray(x0, dtype=complex).reshape(-1)
-        restart = min(N, _RESTART)
-        x, info = spla.gmres(A, b, x0=start, rtol=rtol, atol=0.0, restart=restart,
-                             maxiter=max(1, _MAX_PRODUCTS // restart), M=P)
-        if info != 0 or not np.all(np.isfinite(x)):
-            return None, False
-        res = np.linalg.norm(matvec(x) - b)
-        if not np.isfinite(res) or res > 10 * rtol * np.linalg.norm(b):
+        x, res, _ = gmres(matvec, b, precond, x0=start, rtol=rtol, restart=min(N, _RESTART),
+                          max_products=_MAX_PRODUCTS)
+        if not np.isfinite(res) or res > 10 * rtol or not np.all(np.isfinite(x)):
             return None, False
         return x.reshape(shape), True
 

@@ -27,7 +27,7 @@ from ..hb.solve import GUESS_STIFFNESS_SCALES, newton
 from ..hb.threads import single_blas_thread
 from .aft import qp_aft_terms
 from .basis import QPBasis
-from .gmres_kernel import block_jacobi_gmres
+from ..gmres import block_jacobi_gmres
 from .harmonics import HarmonicSet
 from .operator import QPOperator
 
@@ -138,7 +138,7 @@ def block_inverses(op: QPOperator, J):
 
 def _solve_gmres(op: QPOperator, J, b, rtol: float):
     """``(z, residual, why)``: GMRES on ``J z = b`` (``J`` CSR) preconditioned by the diagonal
-    blocks (:func:`solvers.qphb.gmres_kernel.block_jacobi_gmres`); ``z`` None and ``why`` the
+    blocks (:func:`solvers.gmres.block_jacobi_gmres`); ``z`` None and ``why`` the
     reason where it did not reach ``rtol`` (true residual)."""
     Pinv = block_inverses(op, J)
     if Pinv is None:
