@@ -35,6 +35,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 import scipy.fft as sfft
+from numba import njit
 
 from ..errors import SolverError
 from ..gmres import gmres
@@ -71,6 +72,27 @@ def stiffness_and_forcing_harmonics(system, basis: HarmonicBasis):
     for h in range(-qF, qF + 1):
         Fc[H + nu * h] = Fh[qF + h]
     return p, Kh, Fc
+
+
+@njit(cache=True, fastmath=True)
+def _stiffness_times(Kt, x, y):
+    """``y_j = K_j x_j`` for real ``Kt`` (T, n, n) and complex ``x``, ``y`` (T, n) (compiled:
+    a stacked ``numpy.matmul`` of these small blocks ran at a quarter of the speed)."""
+    T, n = x.shape
+    a = np.empty(n)
+    b = np.empty(n)
+    for t in range(T):
+        for j in range(n):
+            a[j] = x[t, j].real
+            b[j] = x[t, j].imag
+        for i in range(n):
+            sr = 0.0
+            si = 0.0
+            for j in range(n):
+                k = Kt[t, i, j]
+                sr += k * a[j]
+                si += k * b[j]
+            y[t, i] = complex(sr, si)
 
 
 class LTVOperator:
@@ -169,7 +191,8 @@ class LTVOperator:
         Xp[:H + 1] = X[H:]
         Xp[T - H:] = X[:H]
         x = sfft.ifft(Xp, axis=0)                           # x_j / T
-        y = np.matmul(Kt, x.view(float).reshape(T, n, 2)).reshape(T, 2 * n).view(complex)
+        y = np.empty_like(x)
+        _stiffness_times(Kt, x, y)
         Yf = sfft.fft(y, axis=0)
         Y[H:] += Yf[:H + 1]
         Y[:H] += Yf[T - H:]
