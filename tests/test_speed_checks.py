@@ -13,6 +13,7 @@ original ones (issue 12, rows "gearsim sweep default point" and "stability chart
 import math
 
 import numpy as np
+import pytest
 import scipy.linalg as sla
 
 import solvers.floquet as fl
@@ -61,6 +62,62 @@ def test_check_rule_predicts_the_measured_change(monkeypatch):
     assert np.isfinite(ch[0]) and np.isnan(ch).sum() >= 1
     assert np.allclose(ch[np.isfinite(ch)], c[np.isfinite(ch)], rtol=1e-6, atol=0)
     assert [p.converged for p in ruled] == [p.converged for p in forced]
+
+
+def test_check_rule_decisions():
+    """The rule's decisions (CheckRule docstring): the first point is checked; a point whose
+    energy fraction passes is checked unless its predicted change is ten times below the
+    tolerance; a point whose energy fraction fails (not converged in any case) is skipped unless
+    the fraction grew four times or EVERY points passed without a check."""
+    from gearsim.analyses.hb_sweep.model import CHANGE_TOL, ENERGY_TOL
+    from gearsim.analyses.hb_sweep.solve import CheckRule
+    rule = CheckRule()
+    assert rule.due(1e-3)
+    rule.record(0.5 * ENERGY_TOL, 10 * CHANGE_TOL)            # energy passes, change fails
+    assert rule.due(0.4 * ENERGY_TOL)                           # predicted 9 tol: check
+    rule.record(0.5 * ENERGY_TOL, 1e-3 * CHANGE_TOL)
+    assert not rule.due(0.4 * ENERGY_TOL)                       # predicted 1e-3 tol: skip
+    assert rule.due(2.5 * ENERGY_TOL)                           # grew 5 times: check
+    rule.record(10 * ENERGY_TOL, 10 * CHANGE_TOL)               # energy fails
+    assert not rule.due(20 * ENERGY_TOL) and not rule.due(5 * ENERGY_TOL)
+    assert rule.due(41 * ENERGY_TOL)
+    for _ in range(CheckRule.EVERY - 1):
+        rule.skip()
+    assert rule.due(20 * ENERGY_TOL)
+
+
+@pytest.mark.parametrize("energy_tol", [None, 1e-5])
+def test_check_rule_still_catches_too_few_harmonics(monkeypatch, energy_tol):
+    """Assembly III LTV (20 modes, 5 % damping) with too few harmonics (H = 14: top-harmonic
+    energy 6e-8..7e-7, change on raising H 3e-5..1.3e-4, measured): every point's verdict with
+    the rule equals the verdict with the check forced at every point. As it is, the energy
+    fails everywhere, so no point is converged and the rule checks only the first point; with
+    the energy threshold raised to 1e-5 (so that the change alone decides), the rule checks
+    every point whose predicted change is within ten times the tolerance, and the point whose
+    change exceeds 1e-4 is still reported not converged."""
+    import gearsim
+    import gearsim.analyses.hb_sweep.solve as hs
+    from gearsim.analyses.hb_sweep.model import CHANGE_TOL, SweepSettings, build_speed_model
+    from conftest import case_path
+
+    if energy_tol is not None:
+        monkeypatch.setattr(hs, "ENERGY_TOL", energy_tol)
+    case = gearsim.load(case_path("paper", "assembly_III_ltv.toml")).with_damping(0.05).case
+    sm = build_speed_model(case, SweepSettings(modes=20, harmonics=14, stability="none"))
+    speeds = np.linspace(1000, 4000, 12) * math.pi / 30
+    ruled = list(hs.ltv_sweep(sm, speeds))
+    monkeypatch.setattr(hs.CheckRule, "EVERY", 1)
+    forced = list(hs.ltv_sweep(sm, speeds))
+    c = np.array([p.harmonic_change for p in forced])
+    ch = np.array([p.harmonic_change for p in ruled])
+    assert np.any(c > CHANGE_TOL) and np.any(c <= CHANGE_TOL)
+    assert [p.converged for p in ruled] == [p.converged for p in forced]
+    if energy_tol is None:
+        assert not any(p.converged for p in ruled) and np.isfinite(ch).sum() == 1
+    else:
+        bad = np.nonzero(c > CHANGE_TOL)[0]
+        assert np.all(np.isfinite(ch[bad])) and not any(ruled[i].converged for i in bad)
+        assert any(p.converged for p in ruled)
 
 
 def test_compiled_flow_equals_python_flow(monkeypatch):

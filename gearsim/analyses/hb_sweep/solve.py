@@ -219,12 +219,11 @@ def ltv_sweep(sm: SpeedModel, speeds, skip=(), previous_multipliers=None) -> Ite
                 change, predicted = math.nan, math.nan
                 if check is not None:
                     predicted = rule.predict(met["top_fraction"])
-                    response = float(np.max(met["rms"]))
-                    if rule.due(met["top_fraction"], response):
+                    if rule.due(met["top_fraction"]):
                         sol2 = check.solve(sol.omega, sol.basis.to_complex(sol.z))
                         change = dte_change(met["coefficients"],
                                             dte_coefficients(sm, sol2.basis, sol2.z))
-                        rule.record(met["top_fraction"], change, response)
+                        rule.record(met["top_fraction"], change)
                         predicted = change
                     else:
                         rule.skip()
@@ -262,22 +261,24 @@ class CheckRule:
     * at the first point;
     * where ``f`` has grown more than ``GROWTH`` times since the last check (outside the range
       where the prediction was measured: a resonance, a fold of the response);
-    * where the DTE (largest RMS over the meshes) has moved by more than a factor ``RESPONSE``
-      either way since the last check (a resonance passed);
     * after ``EVERY`` points without a check;
-    * and otherwise where the verdict depends on it: ``f <= ENERGY_TOL`` (the energy passes)
-      and the prediction is not below ``CHANGE_TOL / 10``.
+    * and otherwise only where the verdict depends on it: ``f <= ENERGY_TOL`` (the energy
+      passes) and the prediction is not below ``CHANGE_TOL / 10``.
 
-    So a point whose ``f`` already fails (``H`` too small by the energy) is not converged
-    without the check, and one whose ``f`` passes is checked unless its predicted change is ten
-    times below the tolerance. A skipped point reports ``harmonic_change`` NaN (not computed)
-    and is ``converged`` when its energy fraction and the predicted change pass.
+    A point whose ``f`` fails (``H`` too small by the energy alone) is not converged whatever
+    its change, so there the check only measures the change, at the points above (the first,
+    the growths, every ``EVERY``); a point whose ``f`` passes is checked unless its predicted
+    change is ten times below the tolerance. A skipped point reports ``harmonic_change`` NaN
+    (not computed) and is ``converged`` when its energy fraction and the predicted change pass.
     """
 
-    GROWTH, EVERY, RESPONSE = 4.0, 16, 2.0
+    GROWTH, EVERY = 4.0, 16
+    #: Whether a point whose energy fraction already fails skips the check (False: checked
+    #: where the prediction is not ten times below the tolerance, the rule before).
+    SKIP_DECIDED = True
 
     def __init__(self):
-        self.f_last, self.c_last, self.r_last, self.since = None, None, None, 0
+        self.f_last, self.c_last, self.since = None, None, 0
 
     def predict(self, f: float) -> float:
         if self.f_last is None:
@@ -286,22 +287,17 @@ class CheckRule:
             return self.c_last if f <= 0 else math.inf
         return self.c_last * math.sqrt(max(f, 0.0) / self.f_last)
 
-    def due(self, f: float, response: float = math.nan) -> bool:
+    def due(self, f: float) -> bool:
         if self.f_last is None or self.since + 1 >= self.EVERY:
             return True
         if f > self.GROWTH * self.f_last:
             return True
-        r0 = self.r_last
-        if r0 is not None and r0 > 0 and response > 0 and \
-                not (r0 / self.RESPONSE <= response <= self.RESPONSE * r0):
-            return True
-        if f > ENERGY_TOL:
-            return False            # not converged whatever the change: the check only measures
+        if self.SKIP_DECIDED and f > ENERGY_TOL:
+            return False            # not converged whatever the change
         return not (self.predict(f) <= 0.1 * CHANGE_TOL)
 
-    def record(self, f: float, change: float, response: float = math.nan) -> None:
+    def record(self, f: float, change: float) -> None:
         self.f_last, self.c_last, self.since = float(f), float(change), 0
-        self.r_last = float(response) if math.isfinite(response) else None
 
     def skip(self) -> None:
         self.since += 1
