@@ -337,3 +337,42 @@ def test_shared_gmres_equals_the_direct_solve(dtype):
     assert np.abs(x - ref).max() <= 1e-10 * np.abs(ref).max()
     x, res, its = gmres(lambda v: A @ v, b, lambda v: d * v, rtol=1e-12, max_products=5)
     assert its == 5 and 1e-12 < res < 1.0
+
+
+def test_sweep_keeps_a_nearby_pencil_where_the_damping_changes(monkeypatch):
+    """A sweep whose damping and mean stiffness change with the parameter (a gyroscopic-like
+    skew term p G and a softening -p^2 M_c, as the carrier-frame terms of a planetary set):
+    with ``pencil_rtol`` the preconditioner is built once instead of at every point, and the
+    solutions still equal the dense direct solves to 1e-10 (GMRES corrects the stale pencil;
+    it stops at a 1e-12 residual)."""
+    import dataclasses
+    import solvers.hb.solve as hs
+    base = stepped_chain()
+    n = base.n
+    rng = np.random.default_rng(2)
+    G = rng.normal(size=(n, n)) * 1e-3
+    G = G - G.T
+    Mc = 1e-3 * np.eye(n)
+
+    def system_at(w):
+        return dataclasses.replace(base, omega=float(w), C=base.C + w * G,
+                                   K_samples=base.K_samples - w * w * Mc[None])
+    omegas = np.linspace(0.2, 0.3, 4)
+    built = {"n": 0}
+    init = hs.PencilInverse.__init__
+
+    def counted(self, *a, **k):
+        built["n"] += 1
+        init(self, *a, **k)
+    monkeypatch.setattr(hs.PencilInverse, "__init__", counted)
+    exact = list(sweep_ltv(system_at, omegas, 12))
+    assert built["n"] == len(omegas)
+    built["n"] = 0
+    kept = list(sweep_ltv(system_at, omegas, 12, pencil_rtol=0.05))
+    assert built["n"] == 1
+    for w, a, b in zip(omegas, exact, kept):
+        sy = system_at(w)
+        ref = LTVOperator(sy, HarmonicBasis(n, 12, 1)).solve(method="dense")
+        for s in (a, b):
+            X = s.basis.to_complex(s.z)
+            assert np.linalg.norm(X - ref) <= 1e-10 * np.linalg.norm(ref)

@@ -198,7 +198,7 @@ def ltv_sweep(sm: SpeedModel, speeds, skip=(), previous_multipliers=None) -> Ite
     if sm.frame_terms:
         # carrier-frame terms: C + w G_frame, K - w^2 M_frame change with the speed, so the
         # system (and its preconditioner) is formed per point
-        main = sweep_ltv(sm.at_omega, omegas, s.harmonics)
+        main = sweep_ltv(sm.at_omega, omegas, s.harmonics, pencil_rtol=FRAME_PENCIL_RTOL)
         check = _PerSpeedCheck(sm, H2) if H2 else None
     else:
         try:                  # one preconditioner of (M, C, <K>) for the solve and the check
@@ -237,16 +237,32 @@ def ltv_sweep(sm: SpeedModel, speeds, skip=(), previous_multipliers=None) -> Ite
             prev = mult
 
 
+#: Relative change of ``C + w G_frame`` or ``<K> - w^2 M_frame`` up to which the GMRES
+#: preconditioner of another speed is kept (:meth:`solvers.hb.operator.PencilInverse.close_to`):
+#: on the 3-planet set one pencil served the whole 1000..8000 rpm sweep with 0.4 % more products
+#: than one per speed, and saves a 2n x 2n eigendecomposition per point.
+FRAME_PENCIL_RTOL = 0.05
+
+
 class _PerSpeedCheck:
     """The raised-``H`` check solver of a model whose system changes with the speed (the
-    carrier-frame terms): an :class:`solvers.hb.solve.LTVFrequencySolver` per point."""
+    carrier-frame terms): an :class:`solvers.hb.solve.LTVFrequencySolver` per point, its
+    preconditioner kept from a nearby checked speed (``FRAME_PENCIL_RTOL``)."""
 
     def __init__(self, sm: SpeedModel, harmonics: int):
         self.sm, self.harmonics = sm, harmonics
+        self.pencil = None
 
     def solve(self, omega: float, x0=None):
+        from solvers.hb.operator import PencilInverse
         from solvers.hb.solve import LTVFrequencySolver
-        return LTVFrequencySolver(self.sm.at_omega(omega), self.harmonics).solve(omega, x0)
+        system = self.sm.at_omega(omega)
+        if self.pencil is None or not self.pencil.close_to(system, FRAME_PENCIL_RTOL):
+            try:
+                self.pencil = PencilInverse(system.M, system.C, system.K_mean())
+            except SolverError:
+                self.pencil = None      # defective pencil: the solver uses its block inverses
+        return LTVFrequencySolver(system, self.harmonics, pencil=self.pencil).solve(omega, x0)
 
 
 class CheckRule:
