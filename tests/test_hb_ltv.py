@@ -314,6 +314,14 @@ def test_time_domain_stiffness_product_equals_the_harmonic_convolution(nu):
     scale = np.abs(Y_dense).max()
     assert np.abs(Y_time - Y_conv).max() <= 1e-13 * scale
     assert np.abs(Y_time - Y_dense).max() <= 1e-13 * scale
+    # operators of a sweep built on the same harmonics share the grid stiffness
+    import dataclasses
+    from solvers.hb.operator import stiffness_and_forcing_harmonics
+    harm = stiffness_and_forcing_harmonics(system, basis)
+    a = LTVOperator(system, basis, harm)
+    b = LTVOperator(dataclasses.replace(system, omega=0.4), basis, harm)
+    assert a.stiffness_on_grid() is b.stiffness_on_grid()
+    assert np.array_equal(a.stiffness_on_grid(), op.stiffness_on_grid())
 
 
 @pytest.mark.parametrize("dtype", [float, complex])

@@ -53,9 +53,21 @@ _MAX_PRODUCTS = 400      # GMRES products before the banded fallback (10 restart
 _TIME_DOMAIN_MIN_P = 3
 
 
+class StiffnessHarmonics(tuple):
+    """``(p, K_h, F)`` of :func:`stiffness_and_forcing_harmonics`, with a cache of ``K(tau)`` on
+    the time-domain product's grid (:meth:`LTVOperator.stiffness_on_grid`), so that the
+    operators of a sweep that share the harmonics share the grid too."""
+
+    def __new__(cls, p, Kh, F):
+        out = super().__new__(cls, (p, Kh, F))
+        out.grid_cache = {}
+        return out
+
+
 def stiffness_and_forcing_harmonics(system, basis: HarmonicBasis):
     """``(p, K_h, F)``: the stiffness harmonics that couple inside the truncation (exact zeros at
-    the top trimmed), shape (2p+1, n, n), and the forcing in the complex layout (2H+1, n)."""
+    the top trimmed), shape (2p+1, n, n), and the forcing in the complex layout (2H+1, n)
+    (a :class:`StiffnessHarmonics`)."""
     H, nu = basis.H, basis.nu
     hmax = (system.K_samples.shape[0] - 1) // 2
     p = min(hmax, (2 * H) // nu)
@@ -71,7 +83,7 @@ def stiffness_and_forcing_harmonics(system, basis: HarmonicBasis):
     Fc = np.zeros((2 * H + 1, basis.n), dtype=complex)
     for h in range(-qF, qF + 1):
         Fc[H + nu * h] = Fh[qF + h]
-    return p, Kh, Fc
+    return StiffnessHarmonics(p, Kh, Fc)
 
 
 @njit(cache=True, fastmath=True)
@@ -123,6 +135,7 @@ class LTVOperator:
         if harmonics is None:
             harmonics = stiffness_and_forcing_harmonics(system, basis)
         self.p, self.Kh, self.F = harmonics
+        self._grid_cache = getattr(harmonics, "grid_cache", None)
         p = self.p
         n = basis.n
         self._KcatT = None     # all K_h side by side (the harmonic-domain product)
@@ -174,10 +187,17 @@ class LTVOperator:
         product, from the kept harmonics ``K_h`` (``K = sum_h K_h e^{i nu h theta}``)."""
         if self._Kt is None:
             T, nu, p = self._grid, self.basis.nu, self.p
+            cache = self._grid_cache
+            key = (T, nu)
+            if cache is not None and key in cache:
+                self._Kt = cache[key]
+                return self._Kt
             A = np.zeros((T,) + self.Kh.shape[1:], complex)
             for h in range(-p, p + 1):
                 A[(nu * h) % T] = self.Kh[p + h]
             self._Kt = np.ascontiguousarray((T * sfft.ifft(A, axis=0)).real)
+            if cache is not None:
+                cache[key] = self._Kt
         return self._Kt
 
     def _add_convolution_time(self, Y, X):
