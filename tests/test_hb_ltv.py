@@ -350,9 +350,10 @@ def test_shared_gmres_equals_the_direct_solve(dtype):
 def test_sweep_keeps_a_nearby_pencil_where_the_damping_changes(monkeypatch):
     """A sweep whose damping and mean stiffness change with the parameter (a gyroscopic-like
     skew term p G and a softening -p^2 M_c, as the carrier-frame terms of a planetary set):
-    with ``pencil_rtol`` the preconditioner is built once instead of at every point, and the
-    solutions still equal the dense direct solves to 1e-10 (GMRES corrects the stale pencil;
-    it stops at a 1e-12 residual)."""
+    with ``pencil_for`` giving the pencil of one anchor parameter for the whole range, the
+    preconditioner is built once instead of at every point, and the solutions still equal the
+    dense direct solves to 1e-10 (GMRES corrects the stale pencil; it stops at a 1e-12
+    residual)."""
     import dataclasses
     import solvers.hb.solve as hs
     base = stepped_chain()
@@ -376,7 +377,14 @@ def test_sweep_keeps_a_nearby_pencil_where_the_damping_changes(monkeypatch):
     exact = list(sweep_ltv(system_at, omegas, 12))
     assert built["n"] == len(omegas)
     built["n"] = 0
-    kept = list(sweep_ltv(system_at, omegas, 12, pencil_rtol=0.05))
+    anchor = system_at(0.25)
+    shared = {}
+
+    def pencil_for(w):
+        if "p" not in shared:
+            shared["p"] = hs.PencilInverse(anchor.M, anchor.C, anchor.K_mean())
+        return shared["p"]
+    kept = list(sweep_ltv(system_at, omegas, 12, pencil_for=pencil_for))
     assert built["n"] == 1
     for w, a, b in zip(omegas, exact, kept):
         sy = system_at(w)

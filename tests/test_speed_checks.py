@@ -65,25 +65,31 @@ def test_check_rule_predicts_the_measured_change(monkeypatch):
 
 
 def test_check_rule_decisions():
-    """The rule's decisions (CheckRule docstring): the first point is checked; a point whose
-    energy fraction passes is checked unless its predicted change is ten times below the
-    tolerance; a point whose energy fraction fails (not converged in any case) is skipped unless
-    the fraction grew four times or EVERY points passed without a check."""
+    """The rule's decisions (CheckRule docstring): a point whose energy fraction fails (not
+    converged in any case) is checked exactly on the index grid (multiples of EVERY), whatever
+    came before; where the energy passes, the first point is checked, then a point unless its
+    predicted change is ten times below the tolerance, where the fraction grew four times, and
+    after EVERY points without a check."""
     from gearsim.analyses.hb_sweep.model import CHANGE_TOL, ENERGY_TOL
     from gearsim.analyses.hb_sweep.solve import CheckRule
+    E = CheckRule.EVERY
+    for rule in (CheckRule(), CheckRule()):
+        rule.record(0.5 * ENERGY_TOL, 1e-3 * CHANGE_TOL)
+        assert [rule.due(1e-3, i) for i in range(2 * E + 1)] == \
+            [i % E == 0 for i in range(2 * E + 1)]
     rule = CheckRule()
-    assert rule.due(1e-3)
-    rule.record(0.5 * ENERGY_TOL, 10 * CHANGE_TOL)            # energy passes, change fails
-    assert rule.due(0.4 * ENERGY_TOL)                           # predicted 9 tol: check
+    assert rule.due(0.5 * ENERGY_TOL, 5)                        # first where the energy passes
+    rule.record(0.5 * ENERGY_TOL, 10 * CHANGE_TOL)              # energy passes, change fails
+    assert rule.due(0.4 * ENERGY_TOL, 6)                        # predicted 9 tol: check
     rule.record(0.5 * ENERGY_TOL, 1e-3 * CHANGE_TOL)
-    assert not rule.due(0.4 * ENERGY_TOL)                       # predicted 1e-3 tol: skip
-    assert rule.due(2.5 * ENERGY_TOL)                           # grew 5 times: check
-    rule.record(10 * ENERGY_TOL, 10 * CHANGE_TOL)               # energy fails
-    assert not rule.due(20 * ENERGY_TOL) and not rule.due(5 * ENERGY_TOL)
-    assert rule.due(41 * ENERGY_TOL)
-    for _ in range(CheckRule.EVERY - 1):
+    assert not rule.due(0.4 * ENERGY_TOL, 7)                    # predicted 1e-3 tol: skip
+    assert rule.due(1.0 * ENERGY_TOL * 0.99, 7) is False
+    rule.f_last = 0.2 * ENERGY_TOL
+    assert rule.due(0.9 * ENERGY_TOL, 7)                        # grew 4.5 times: check
+    rule.f_last = 0.5 * ENERGY_TOL
+    for _ in range(E - 1):
         rule.skip()
-    assert rule.due(20 * ENERGY_TOL)
+    assert rule.due(0.4 * ENERGY_TOL, 8)                        # EVERY points without one
 
 
 @pytest.mark.parametrize("energy_tol", [None, 1e-5])
@@ -91,7 +97,8 @@ def test_check_rule_still_catches_too_few_harmonics(monkeypatch, energy_tol):
     """Assembly III LTV (20 modes, 5 % damping) with too few harmonics (H = 14: top-harmonic
     energy 6e-8..7e-7, change on raising H 3e-5..1.3e-4, measured): every point's verdict with
     the rule equals the verdict with the check forced at every point. As it is, the energy
-    fails everywhere, so no point is converged and the rule checks only the first point; with
+    fails everywhere, so no point is converged and the rule checks only the first point (the
+    index grid of 16); with
     the energy threshold raised to 1e-5 (so that the change alone decides), the rule checks
     every point whose predicted change is within ten times the tolerance, and the point whose
     change exceeds 1e-4 is still reported not converged."""

@@ -466,6 +466,25 @@ def test_ltv_interrupt_damaged_part_and_resume(tmp_path, monkeypatch):
     _same(gearsim.open_result(out).to_dataset(), full.to_dataset())
 
 
+def test_planetary_sweep_resumes_bit_for_bit(tmp_path, monkeypatch):
+    """The 3-planet set (carrier-frame terms per speed, 3 octaves of speed, so three pencil
+    preconditioners of FramePencils), interrupted after 3 of 7 speeds and resumed: equal to
+    the uninterrupted run bit for bit (the pencil and the check rule's decision at a point
+    depend on that point alone where the energy fraction fails, as it does here)."""
+    out = str(tmp_path / "p3.nc")
+    model = gearsim.load(case_path("planetary", "three_planet.toml"))
+    kw = dict(harmonics=8, stability_modes=4, progress=False)
+    full = model.hb_sweep("1000:8000:7 rpm", **kw)
+    assert np.isfinite(full.to_dataset()["harmonic_change"].values).sum() == 1
+    _stop_after(monkeypatch, 3)
+    with pytest.raises(SweepInterrupted):
+        model.hb_sweep("1000:8000:7 rpm", out=out, **kw)
+    monkeypatch.setattr(hb_run, "_after_point", lambda pt: None)
+    res = model.hb_sweep("1000:8000:7 rpm", out=out, resume=True, **kw)
+    assert res.reused == 3
+    _same(res.to_dataset(), full.to_dataset())
+
+
 def test_damping_replaces_the_case_ratio():
     """``damping`` replaces ``[damping] modal_ratio`` (model.with_damping): the sweep at
     damping=0.02 is the sweep of the case with modal_ratio = 0.02."""

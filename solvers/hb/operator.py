@@ -404,19 +404,6 @@ class PencilInverse:
         return (np.array_equal(system.M, self.M) and np.array_equal(system.C, self.C)
                 and np.allclose(system.K_mean(), self.K0, rtol=1e-14, atol=0.0))
 
-    def close_to(self, system, rtol: float) -> bool:
-        """Whether ``system`` has this ``M`` and a ``C`` and mean stiffness within ``rtol`` of
-        these (largest entry of the difference over the largest entry): close enough for the
-        pencil to stay a good preconditioner (GMRES corrects the rest). ``rtol = 0`` is
-        :meth:`matches`."""
-        if rtol <= 0:
-            return self.matches(system)
-        if not np.array_equal(system.M, self.M):
-            return False
-        dC = np.abs(system.C - self.C).max()
-        dK = np.abs(system.K_mean() - self.K0).max()
-        return bool(dC <= rtol * np.abs(self.C).max() and dK <= rtol * np.abs(self.K0).max())
-
     def apply(self, s: np.ndarray, X: np.ndarray) -> np.ndarray:
         """Rows ``(K0 + s_k C + s_k^2 M)^{-1} X_k`` for ``s`` (L,) and ``X`` (L, n)."""
         Y = X @ self.U

@@ -188,7 +188,7 @@ def _solve_split(system, split, harmonics, nu, method, rtol, Phi):
 def sweep_ltv(system_at, params, harmonics: int, nu: int = 1, method: str = "gmres",
               rtol: float = 1e-12, warm_start: bool = False,
               pencil: Optional[PencilInverse] = None,
-              pencil_rtol: float = 0.0) -> Iterator[HBSolution]:
+              pencil_for=None) -> Iterator[HBSolution]:
     """Linear periodic responses along a parameter sweep (a generator of :class:`HBSolution`).
 
     Parameters
@@ -206,10 +206,11 @@ def sweep_ltv(system_at, params, harmonics: int, nu: int = 1, method: str = "gmr
     pencil : PencilInverse, optional
         A preconditioner already built for ``(M, C, <K>)`` (shared with another solver of the
         same system, e.g. :class:`LTVFrequencySolver` at another ``H``); used while it matches.
-    pencil_rtol : float
-        Where ``C`` or ``<K>`` change with ``p`` (e.g. speed-dependent gyroscopic and
-        centripetal terms): keep the pencil while they stay within this relative distance of
-        those it was built for (:meth:`PencilInverse.close_to`; 0: rebuilt at any change).
+    pencil_for : callable, optional
+        ``p -> PencilInverse or None``: the preconditioner at ``p``, chosen by the caller (where
+        ``C`` or ``<K>`` change with ``p``, e.g. speed-dependent gyroscopic and centripetal
+        terms, one pencil of a nearby ``p`` serves a range of them: GMRES corrects the rest;
+        None: the block inverses). Replaces ``pencil`` and the rebuild on a change.
 
     Notes
     -----
@@ -235,8 +236,10 @@ def sweep_ltv(system_at, params, harmonics: int, nu: int = 1, method: str = "gmr
                 harm = stiffness_and_forcing_harmonics(system, basis)
             prev = system
             op = LTVOperator(system, basis, harm)
-            if method == "gmres" and not failed and (pencil is None
-                                                     or not pencil.close_to(system, pencil_rtol)):
+            if method == "gmres" and pencil_for is not None:
+                pencil = pencil_for(p)
+            elif method == "gmres" and not failed and (pencil is None
+                                                       or not pencil.matches(system)):
                 try:
                     pencil = PencilInverse(system.M, system.C, system.K_mean())
                 except SolverError:

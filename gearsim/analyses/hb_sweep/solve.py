@@ -198,8 +198,9 @@ def ltv_sweep(sm: SpeedModel, speeds, skip=(), previous_multipliers=None) -> Ite
     if sm.frame_terms:
         # carrier-frame terms: C + w G_frame, K - w^2 M_frame change with the speed, so the
         # system (and its preconditioner) is formed per point
-        main = sweep_ltv(sm.at_omega, omegas, s.harmonics, pencil_rtol=FRAME_PENCIL_RTOL)
-        check = _PerSpeedCheck(sm, H2) if H2 else None
+        pencils = FramePencils(sm)
+        main = sweep_ltv(sm.at_omega, omegas, s.harmonics, pencil_for=pencils)
+        check = _PerSpeedCheck(sm, H2, pencils) if H2 else None
     else:
         try:                  # one preconditioner of (M, C, <K>) for the solve and the check
             with single_blas_thread():
@@ -219,7 +220,7 @@ def ltv_sweep(sm: SpeedModel, speeds, skip=(), previous_multipliers=None) -> Ite
                 change, predicted = math.nan, math.nan
                 if check is not None:
                     predicted = rule.predict(met["top_fraction"])
-                    if rule.due(met["top_fraction"]):
+                    if rule.due(met["top_fraction"], i):
                         sol2 = check.solve(sol.omega, sol.basis.to_complex(sol.z))
                         change = dte_change(met["coefficients"],
                                             dte_coefficients(sm, sol2.basis, sol2.z))
@@ -237,60 +238,70 @@ def ltv_sweep(sm: SpeedModel, speeds, skip=(), previous_multipliers=None) -> Ite
             prev = mult
 
 
-#: Relative change of ``C + w G_frame`` or ``<K> - w^2 M_frame`` up to which the GMRES
-#: preconditioner of another speed is kept (:meth:`solvers.hb.operator.PencilInverse.close_to`):
-#: on the 3-planet set one pencil served the whole 1000..8000 rpm sweep with 0.4 % more products
-#: than one per speed, and saves a 2n x 2n eigendecomposition per point.
-FRAME_PENCIL_RTOL = 0.05
+class FramePencils:
+    """The GMRES preconditioners (:class:`solvers.hb.operator.PencilInverse`) of a model whose
+    ``C + w G_frame`` and ``<K> - w^2 M_frame`` change with the speed: one per octave of the base
+    frequency, built at the octave's anchor ``2^round(log2 omega)`` and shared by the solve and
+    the raised-``H`` check (the pencil does not depend on ``H``). The pencil at a speed depends
+    on that speed alone, so a resumed sweep solves every point as an uninterrupted one. On the
+    3-planet set one pencil for the whole 1000..8000 rpm sweep needed 0.4 % more GMRES products
+    than one per speed (the frame terms are small beside ``C`` and ``K``), and each saves a
+    ``2n x 2n`` eigendecomposition per point."""
+
+    def __init__(self, sm: SpeedModel):
+        self.sm, self.cache = sm, {}
+
+    def __call__(self, omega: float):
+        from solvers.hb.operator import PencilInverse
+        anchor = 2.0 ** round(math.log2(float(omega)))
+        if anchor not in self.cache:
+            system = self.sm.at_omega(anchor)
+            try:
+                self.cache[anchor] = PencilInverse(system.M, system.C, system.K_mean())
+            except SolverError:
+                self.cache[anchor] = None   # defective pencil: the block inverses
+        return self.cache[anchor]
 
 
 class _PerSpeedCheck:
     """The raised-``H`` check solver of a model whose system changes with the speed (the
-    carrier-frame terms): an :class:`solvers.hb.solve.LTVFrequencySolver` per point, its
-    preconditioner kept from a nearby checked speed (``FRAME_PENCIL_RTOL``)."""
+    carrier-frame terms): an :class:`solvers.hb.solve.LTVFrequencySolver` per point, with the
+    preconditioner of :class:`FramePencils`."""
 
-    def __init__(self, sm: SpeedModel, harmonics: int):
-        self.sm, self.harmonics = sm, harmonics
-        self.pencil = None
+    def __init__(self, sm: SpeedModel, harmonics: int, pencils: FramePencils):
+        self.sm, self.harmonics, self.pencils = sm, harmonics, pencils
 
     def solve(self, omega: float, x0=None):
-        from solvers.hb.operator import PencilInverse
         from solvers.hb.solve import LTVFrequencySolver
         system = self.sm.at_omega(omega)
-        if self.pencil is None or not self.pencil.close_to(system, FRAME_PENCIL_RTOL):
-            try:
-                self.pencil = PencilInverse(system.M, system.C, system.K_mean())
-            except SolverError:
-                self.pencil = None      # defective pencil: the solver uses its block inverses
-        return LTVFrequencySolver(system, self.harmonics, pencil=self.pencil).solve(omega, x0)
+        return LTVFrequencySolver(system, self.harmonics, pencil=self.pencils(omega)).solve(omega, x0)
 
 
 class CheckRule:
     """Where an LTV sweep runs its raised-``H`` check (the second solve).
 
     A point is converged when its top-harmonic energy fraction ``f <= ENERGY_TOL`` *and* its
-    change on raising ``H`` is ``<= CHANGE_TOL``. The change comes from the harmonics beyond
-    ``H``, whose amplitude follows that of the top harmonics: between checks it is predicted as
-    ``c_last sqrt(f / f_last)`` from ``f`` (an energy, hence the square root) of the point and
-    of the last checked point. The check runs
+    change on raising ``H`` is ``<= CHANGE_TOL``.
 
-    * at the first point;
-    * where ``f`` has grown more than ``GROWTH`` times since the last check (outside the range
-      where the prediction was measured: a resonance, a fold of the response);
-    * after ``EVERY`` points without a check;
-    * and otherwise only where the verdict depends on it: ``f <= ENERGY_TOL`` (the energy
-      passes) and the prediction is not below ``CHANGE_TOL / 10``.
+    * A point whose ``f`` fails (``H`` too small by the energy alone) is not converged whatever
+      its change, so the check only measures the change there: at the points of the speed grid
+      whose index is a multiple of ``EVERY`` (the first point included). This depends on the
+      point alone, so a resumed sweep checks the same points as an uninterrupted one.
+    * Where ``f`` passes, the verdict depends on the change. It comes from the harmonics beyond
+      ``H``, whose amplitude follows that of the top harmonics: between checks it is predicted
+      as ``c_last sqrt(f / f_last)`` from ``f`` (an energy, hence the square root) of the point
+      and of the last checked point, and the check runs at the first point, where the
+      prediction is not ten times below the tolerance, where ``f`` has grown more than
+      ``GROWTH`` times since the last check (outside the range where the prediction was
+      measured), and after ``EVERY`` points without a check.
 
-    A point whose ``f`` fails (``H`` too small by the energy alone) is not converged whatever
-    its change, so there the check only measures the change, at the points above (the first,
-    the growths, every ``EVERY``); a point whose ``f`` passes is checked unless its predicted
-    change is ten times below the tolerance. A skipped point reports ``harmonic_change`` NaN
-    (not computed) and is ``converged`` when its energy fraction and the predicted change pass.
+    A skipped point reports ``harmonic_change`` NaN (not computed) and is ``converged`` when its
+    energy fraction and the predicted change pass.
     """
 
     GROWTH, EVERY = 4.0, 16
-    #: Whether a point whose energy fraction already fails skips the check (False: checked
-    #: where the prediction is not ten times below the tolerance, the rule before).
+    #: Whether a point whose energy fraction already fails is checked only on the index grid
+    #: (False: by the prediction rule as where the energy passes, the rule before).
     SKIP_DECIDED = True
 
     def __init__(self):
@@ -303,13 +314,14 @@ class CheckRule:
             return self.c_last if f <= 0 else math.inf
         return self.c_last * math.sqrt(max(f, 0.0) / self.f_last)
 
-    def due(self, f: float) -> bool:
+    def due(self, f: float, index: Optional[int] = None) -> bool:
+        """Whether the point (``index`` in the speed grid) is checked."""
+        if self.SKIP_DECIDED and f > ENERGY_TOL and index is not None:
+            return index % self.EVERY == 0
         if self.f_last is None or self.since + 1 >= self.EVERY:
             return True
         if f > self.GROWTH * self.f_last:
             return True
-        if self.SKIP_DECIDED and f > ENERGY_TOL:
-            return False            # not converged whatever the change
         return not (self.predict(f) <= 0.1 * CHANGE_TOL)
 
     def record(self, f: float, change: float) -> None:
