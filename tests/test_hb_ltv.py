@@ -292,3 +292,103 @@ def test_sweep_of_a_strongly_modulated_system_equals_the_dense_solve(monkeypatch
         ref = op.solve(method="dense")
         X = s.basis.to_complex(s.z)
         assert np.linalg.norm(X - ref) <= 1e-10 * np.linalg.norm(ref)
+
+
+@pytest.mark.parametrize("nu", [1, 2])
+def test_time_domain_stiffness_product_equals_the_harmonic_convolution(nu):
+    """The stepped chain (64 stiffness samples, so every harmonic up to 2H/nu couples) with
+    H = 20: the product through K(tau_j) on the FFT grid equals the convolution of the
+    harmonics and the assembled operator to 1e-13 (both are exact; what is left is the
+    round-off of two FFTs), for the forced (nu = 1) and a subharmonic (nu = 2) basis."""
+    system = stepped_chain()
+    basis = HarmonicBasis(system.n, 20, nu)
+    op = LTVOperator(system, basis)
+    assert op._time_domain and op.p >= 10 and op._grid >= 2 * 20 + nu * op.p + 1
+    rng = np.random.default_rng(1)
+    X = rng.normal(size=op.F.shape) + 1j * rng.normal(size=op.F.shape)
+    Y_time = op.apply(X)
+    op._time_domain = False
+    Y_conv = op.apply(X)
+    N = basis.size
+    Y_dense = (op.dense().reshape(N, N) @ X.reshape(-1)).reshape(X.shape)
+    scale = np.abs(Y_dense).max()
+    assert np.abs(Y_time - Y_conv).max() <= 1e-13 * scale
+    assert np.abs(Y_time - Y_dense).max() <= 1e-13 * scale
+    # operators of a sweep built on the same harmonics share the grid stiffness
+    import dataclasses
+    from solvers.hb.operator import stiffness_and_forcing_harmonics
+    harm = stiffness_and_forcing_harmonics(system, basis)
+    a = LTVOperator(system, basis, harm)
+    b = LTVOperator(dataclasses.replace(system, omega=0.4), basis, harm)
+    assert a.stiffness_on_grid() is b.stiffness_on_grid()
+    assert np.array_equal(a.stiffness_on_grid(), op.stiffness_on_grid())
+
+
+@pytest.mark.parametrize("dtype", [float, complex])
+def test_shared_gmres_equals_the_direct_solve(dtype):
+    """solvers.gmres.gmres (the Krylov solver of the periodic HB and, compiled with a CSR
+    product, of the quasi-periodic one): a nonsymmetric system of 200 unknowns with a Jacobi
+    preconditioner, restarted every 15 products, reaches the 1e-12 residual and equals
+    numpy.linalg.solve to 1e-10; capped at 5 products it reports a residual above the target
+    (so the caller falls back)."""
+    from solvers.gmres import gmres
+    rng = np.random.default_rng(4)
+    N = 200
+    A = np.diag(np.linspace(1.0, 8.0, N)) + rng.normal(size=(N, N)) / np.sqrt(N)
+    if dtype is complex:
+        A = A + 1j * rng.normal(size=(N, N)) / np.sqrt(N)
+    b = rng.normal(size=N).astype(dtype)
+    d = 1.0 / np.diag(A)
+    x, res, its = gmres(lambda v: A @ v, b, lambda v: d * v, rtol=1e-12, restart=15)
+    ref = np.linalg.solve(A, b)
+    assert res <= 1e-12 and its > 15
+    assert np.abs(x - ref).max() <= 1e-10 * np.abs(ref).max()
+    x, res, its = gmres(lambda v: A @ v, b, lambda v: d * v, rtol=1e-12, max_products=5)
+    assert its == 5 and 1e-12 < res < 1.0
+
+
+def test_sweep_keeps_a_nearby_pencil_where_the_damping_changes(monkeypatch):
+    """A sweep whose damping and mean stiffness change with the parameter (a gyroscopic-like
+    skew term p G and a softening -p^2 M_c, as the carrier-frame terms of a planetary set):
+    with ``pencil_for`` giving the pencil of one anchor parameter for the whole range, the
+    preconditioner is built once instead of at every point, and the solutions still equal the
+    dense direct solves to 1e-10 (GMRES corrects the stale pencil; it stops at a 1e-12
+    residual)."""
+    import dataclasses
+    import solvers.hb.solve as hs
+    base = stepped_chain()
+    n = base.n
+    rng = np.random.default_rng(2)
+    G = rng.normal(size=(n, n)) * 1e-3
+    G = G - G.T
+    Mc = 1e-3 * np.eye(n)
+
+    def system_at(w):
+        return dataclasses.replace(base, omega=float(w), C=base.C + w * G,
+                                   K_samples=base.K_samples - w * w * Mc[None])
+    omegas = np.linspace(0.2, 0.3, 4)
+    built = {"n": 0}
+    init = hs.PencilInverse.__init__
+
+    def counted(self, *a, **k):
+        built["n"] += 1
+        init(self, *a, **k)
+    monkeypatch.setattr(hs.PencilInverse, "__init__", counted)
+    exact = list(sweep_ltv(system_at, omegas, 12))
+    assert built["n"] == len(omegas)
+    built["n"] = 0
+    anchor = system_at(0.25)
+    shared = {}
+
+    def pencil_for(w):
+        if "p" not in shared:
+            shared["p"] = hs.PencilInverse(anchor.M, anchor.C, anchor.K_mean())
+        return shared["p"]
+    kept = list(sweep_ltv(system_at, omegas, 12, pencil_for=pencil_for))
+    assert built["n"] == 1
+    for w, a, b in zip(omegas, exact, kept):
+        sy = system_at(w)
+        ref = LTVOperator(sy, HarmonicBasis(n, 12, 1)).solve(method="dense")
+        for s in (a, b):
+            X = s.basis.to_complex(s.z)
+            assert np.linalg.norm(X - ref) <= 1e-10 * np.linalg.norm(ref)
