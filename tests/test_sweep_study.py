@@ -187,8 +187,12 @@ def test_sigint_stops_cleanly_and_resume_completes(tmp_path):
     out = str(tmp_path / "plate.nc")
     args = ["study", case, "--vary", "meshes[0].stiffness_per_length=0.5:2:40GN/m^2",
             "--modes", "6", "--executor", "serial", "--out", out]
+    # Ctrl-C reaches the command as from a terminal even where this run inherited SIGINT
+    # ignored (a shell's background job: Python then keeps it ignored and never raises
+    # KeyboardInterrupt)
     proc = subprocess.Popen([sys.executable, "-m", "gearsim.cli"] + args, cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 120
         while len(PartStore(parts_folder(out)).stored_indices()) < 2:
