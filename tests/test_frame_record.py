@@ -199,3 +199,34 @@ def test_cli_sweep_resume_of_an_unrecorded_store(tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--unrecorded-frame-terms on" in err[0], err
     assert main(args + ["--resume", "--unrecorded-frame-terms"]) == 0
+
+
+@pytest.mark.parametrize("command, module, name", [
+    (["dte", str(THREE), "--speed", "2000:2400:3rpm"], "dte_grid", "dte_sweep"),
+    (["runup", str(THREE), "--from", "2000rpm", "--to", "2400rpm", "--duration", "0.01s",
+      "--torque", "10,20 N*m"], "runup_grid", "runup_batch")])
+def test_cli_dte_and_runup_sweeps_pass_the_unrecorded_statement(command, module, name,
+                                                                tmp_path, monkeypatch):
+    """`gearsim dte --speed A:B:N` and `gearsim runup --torque LIST` (the engine sweeps) take
+    `--unrecorded-frame-terms [on|off]` as `gearsim sweep` does and hand it to the API call
+    (the API's handling is tested above): on, off, and None without the flag; a bad word exits
+    2 naming the flag."""
+    import importlib
+    from gearsim.cli import main
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def fake(model, *a, **kw):
+        seen.append(kw.get("unrecorded_frame_terms", "missing"))
+        raise Stop
+    monkeypatch.setattr(importlib.import_module(f"gearsim.analyses.{module}"), name, fake)
+    args = command + ["--out", str(tmp_path / "o")]
+    for extra in ([], ["--unrecorded-frame-terms"], ["--unrecorded-frame-terms", "off"]):
+        with pytest.raises(Stop):
+            main(args + extra)
+    assert seen == [None, True, False]
+    with pytest.raises(SystemExit) as info:
+        main(args + ["--unrecorded-frame-terms", "maybe"])
+    assert info.value.code == 2

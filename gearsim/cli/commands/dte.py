@@ -8,8 +8,9 @@ import os
 
 import numpy as np
 
-from gearsim.cli.commands._grid import (add_engine_options, add_model_options, cli_names,
-                                        counts, is_range, model_options, save_figure)
+from gearsim.cli.commands._grid import (add_engine_options, add_model_options,
+                                        add_unrecorded_frame_terms, cli_names, counts, is_range,
+                                        model_options, save_figure, unrecorded_frame_terms)
 
 RPM = 60.0 / (2.0 * np.pi)
 
@@ -48,6 +49,7 @@ def add_parser(sub):
     add_engine_options(g, "speed sweep")
     g.add_argument("--resume", action="store_true", help="continue an interrupted sweep")
     g.add_argument("--overwrite", action="store_true", help="replace an existing result")
+    add_unrecorded_frame_terms(g)
     p.set_defaults(func=run)
 
 
@@ -137,7 +139,8 @@ def run_grid(args) -> int:
             res = gearsim.load(args.case).dte_sweep(
                 args.speed, args.torque, out=os.path.join(args.out, "dte_grid.nc"),
                 resume=args.resume, overwrite=args.overwrite, executor=args.executor,
-                workers=args.workers, scheduler=args.scheduler, **dte_options(args))
+                workers=args.workers, scheduler=args.scheduler,
+                unrecorded_frame_terms=unrecorded_frame_terms(args), **dte_options(args))
     except SweepInterrupted:  # main() says it in the command's words (--resume), status 130
         raise
     ds = res.dataset

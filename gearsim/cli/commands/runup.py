@@ -10,8 +10,9 @@ import sys
 
 import numpy as np
 
-from gearsim.cli.commands._grid import (add_engine_options, add_model_options, cli_names,
-                                        counts, is_range, model_options, save_figure)
+from gearsim.cli.commands._grid import (add_engine_options, add_model_options,
+                                        add_unrecorded_frame_terms, cli_names, counts, is_range,
+                                        model_options, save_figure, unrecorded_frame_terms)
 
 RPM = 60.0 / (2.0 * np.pi)
 
@@ -50,6 +51,7 @@ def add_parser(sub):
                    help="continue an interrupted run from its checkpoint")
     p.add_argument("--overwrite", action="store_true",
                    help="start again even if DIR holds a run")
+    add_unrecorded_frame_terms(p)
     p.add_argument("--json", action="store_true", help="print the tracks as JSON")
     p.set_defaults(func=run)
 
@@ -127,7 +129,8 @@ def run_batch(args) -> int:
                 args.speed_from, args.speed_to, args.duration, args.torque,
                 out=os.path.join(args.out, "runup_batch.nc"), resume=args.resume,
                 overwrite=args.overwrite, executor=args.executor, workers=args.workers,
-                scheduler=args.scheduler, max_order=args.max_order, **runup_options(args))
+                scheduler=args.scheduler, max_order=args.max_order,
+                unrecorded_frame_terms=unrecorded_frame_terms(args), **runup_options(args))
     except SweepInterrupted:  # main() says it in the command's words (--resume), status 130
         raise
     amp = res.dataset["track_amplitude"].values
