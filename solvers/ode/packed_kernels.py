@@ -28,7 +28,7 @@ from numba import njit
 
 from solvers.ode import rhs_kernels as rk
 from solvers.ode import schur_kernels as sk
-from solvers.ode.newmark_kernels import lu_factor, lu_solve
+from solvers.ode.newmark_kernels import lu_solve
 
 #: Largest off-diagonal entry of the low-rank core layers, relative to the largest entry, for
 #: the diagonal-core kernels (the same bound as the modal right-hand side's, see above).
@@ -281,41 +281,10 @@ def modal_psetup(t, y, jok, gamma, F, I):
             rk.spring_forces(tau, y[:n], y[n:], _f2(F, I, _B, nc, n),
                              _f3(F, I, _S, 3, I[_NT], nc), _f1(F, I, _CL, nc),
                              _i1(I, _MODE, nc), I[_FROZEN] == 1, f, kact, cact)
-    ok = woodbury_setup(_f1(F, I, _KD, n), _f1(F, I, _CD, n), Uc, _f2(F, I, _MIBT, n, nc),
+    ok = sk.modal_setup(_f1(F, I, _KD, n), _f1(F, I, _CD, n), Uc, _f2(F, I, _MIBT, n, nc),
                         _f2(F, I, _RR, n, p), kact, cact, gamma, _f1(F, I, _DG, n),
                         _f2(F, I, _L, n, p), _f2(F, I, _SMALL, p, p), _i1(I, _PIV, p))
     return 0 if ok else 1
-
-
-@njit(cache=True, fastmath=True)
-def woodbury_setup(kd, cd, Uc, MiBt, R, kact, cact, gamma, dg, L, small, piv):
-    """:func:`~solvers.ode.schur_kernels.modal_setup` (the same ``Dg``, ``L`` and factors of
-    ``I + R^T Dg^-1 L``) with the ``n p^2`` sum ordered row by row: one division per row and
-    a contiguous innermost loop instead of a division per term (assembly III, 91 modes,
-    p = 30: 200 us per setup before)."""
-    n = kd.shape[0]
-    q = Uc.shape[1]
-    p = R.shape[1]
-    g2 = gamma * gamma
-    for a in range(p):
-        for b in range(p):
-            small[a, b] = 0.0
-        small[a, a] = 1.0
-    for i in range(n):
-        d = 1.0 + gamma * cd[i] + g2 * kd[i]
-        if d == 0.0:
-            return False
-        dg[i] = d
-        for k in range(q):
-            L[i, k] = g2 * Uc[i, k]
-        for c in range(p - q):
-            L[i, q + c] = MiBt[i, c] * (g2 * kact[c] + gamma * cact[c])
-        inv = 1.0 / d
-        for a in range(p):
-            ra = R[i, a] * inv
-            for b in range(p):
-                small[a, b] += ra * L[i, b]
-    return lu_factor(small, piv)
 
 
 @njit(cache=True, fastmath=True)

@@ -84,26 +84,30 @@ def modal_jacobian(tau, y, k_orders, MiU, Kc, B, S, backlash, mode, frozen, core
 @njit(cache=True, fastmath=True)
 def modal_setup(kd, cd, Uc, MiBt, R, kact, cact, gamma, dg, L, small, piv):
     """Build ``Dg``, ``L`` and factorise ``I + R^T Dg^-1 L`` in place (see above); False if a
-    pivot vanished."""
+    pivot vanished. The ``n p^2`` sum runs row by row (one division per row, a contiguous
+    innermost loop: 200 -> 52 us per setup on assembly III, 91 modes, p = 30)."""
     n = kd.shape[0]
     q = Uc.shape[1]
     p = R.shape[1]
     g2 = gamma * gamma
+    for a in range(p):
+        for b in range(p):
+            small[a, b] = 0.0
+        small[a, a] = 1.0
     for i in range(n):
-        dg[i] = 1.0 + gamma * cd[i] + g2 * kd[i]
-        if dg[i] == 0.0:
+        d = 1.0 + gamma * cd[i] + g2 * kd[i]
+        if d == 0.0:
             return False
+        dg[i] = d
         for k in range(q):
             L[i, k] = g2 * Uc[i, k]
         for c in range(p - q):
             L[i, q + c] = MiBt[i, c] * (g2 * kact[c] + gamma * cact[c])
-    for a in range(p):
-        for b in range(p):
-            s = 0.0
-            for i in range(n):
-                s += R[i, a] * L[i, b] / dg[i]
-            small[a, b] = s
-        small[a, a] += 1.0
+        inv = 1.0 / d
+        for a in range(p):
+            ra = R[i, a] * inv
+            for b in range(p):
+                small[a, b] += ra * L[i, b]
     return lu_factor(small, piv)
 
 
