@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from solvers.ode import integrate
+from solvers.ode import cvode_libraries, integrate
 
 RTOL = 1e-8
 
@@ -40,6 +40,7 @@ def versions(have_cvode) -> dict:
     if have_cvode:
         from importlib.metadata import version
         out["scikits.odes"] = version("scikits.odes")
+        out["sundials_libraries"] = cvode_libraries()
     return out
 
 

@@ -12,8 +12,12 @@
 #      setuptools<=64);
 #   4. gearsim itself: pip install -e '.[test]' -c .ci/constraints.txt (pyproject.toml has
 #      ranges; the constraints file pins the versions CI tests);
-#   5. scikits.odes==2.7.0 (SUNDIALS CVODE), built against the system SUNDIALS 6.x
-#      once and cached as a wheel under ~/.cache/gearsim/wheels;
+#   5. an optimised SUNDIALS: Debian's libsundials 6.4.1 is compiled without optimisation,
+#      so scripts/build_sundials.sh builds the same version with -O2 from Debian's source
+#      package (about 20 s, once, cached under ~/.cache/gearsim); if that cannot be done
+#      the system's SUNDIALS is used;
+#      then scikits.odes==2.7.0 (SUNDIALS CVODE), built against that SUNDIALS 6.x once and
+#      cached as a wheel under ~/.cache/gearsim/wheels;
 #   6. the numba cache warmed (scripts/warm_cache.py: every kernel compiled once).
 # SUNDIALS / scikits.odes are optional: if they cannot be installed the script prints
 # one warning line and goes on (gearsim falls back to SciPy), unless
@@ -24,10 +28,13 @@
 #   GEARSIM_SKIP_APT=1           never call apt-get (install system packages yourself)
 #   GEARSIM_SKIP_WARM=1          do not warm the numba cache (step 6)
 #   GEARSIM_WHEEL_CACHE=DIR      where the built scikits.odes wheel is kept
+#   GEARSIM_SUNDIALS_BUILD=0     do not build the optimised SUNDIALS (use the system's)
+#   GEARSIM_SUNDIALS_CACHE=DIR   where the optimised SUNDIALS is built (default ~/.cache/gearsim)
 #   GEARSIM_CONSTRAINTS=FILE     pip constraints for step 4 (default .ci/constraints.txt;
 #                                "none": only pyproject.toml's ranges)
 #   SUNDIALS_INST / SUNDIALS_INCLUDEDIR / SUNDIALS_LIBDIR
-#                                a SUNDIALS 6.x outside /usr (read by scikits.odes' build)
+#                                a SUNDIALS 6.x outside /usr (read by scikits.odes' build);
+#                                setting one of them also skips the optimised build
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -86,7 +93,7 @@ fi
 # ------------------------------------------------------------------ system packages
 # Packages needed only to build scikits.odes (optional), and for a Debian system
 # Python the venv module (required).
-ODES_APT=(libsundials-dev gfortran gcc libc6-dev)
+ODES_APT=(libsundials-dev gfortran gcc libc6-dev cmake xz-utils)
 CORE_APT=()
 if [[ -n "$PY" && "$PY" == /usr/bin/* ]]; then
     "$PY" -c 'import ensurepip' >/dev/null 2>&1 || CORE_APT+=(python3.11-venv)
@@ -180,6 +187,37 @@ assert sol.flag == 0 and abs(sol.values.y[-1, 0] - math.exp(-1.0)) < 1e-6
 EOF
 }
 
+odes_cvode_library() {  # prints the libsundials_cvode that scikits.odes' CVODE loads
+    "$VPY" - <<'EOF' 2>/dev/null
+import scikits.odes.sundials.cvode  # noqa: F401  (loads libsundials_cvode)
+with open("/proc/self/maps") as f:
+    paths = {line.split()[-1] for line in f if "libsundials_cvode." in line}
+print(sorted(paths)[0] if paths else "")
+EOF
+}
+
+# The optimised SUNDIALS (step 5): Debian's libsundials 6.4.1 is compiled at -O0 (its rules
+# pass CMAKE_C_FLAGS=-fcommon, which drops dpkg's -O2), which costs CVODE about half its time
+# per step on gearsim's modal models. scripts/build_sundials.sh builds the same version with
+# -O2 from Debian's source package, cached; any failure keeps the system's SUNDIALS.
+SUNDIALS_OPT=""
+if [[ -n "${SUNDIALS_INST:-}${SUNDIALS_INCLUDEDIR:-}${SUNDIALS_LIBDIR:-}" ]]; then
+    step_done "SUNDIALS: the one given by SUNDIALS_INST / SUNDIALS_INCLUDEDIR / SUNDIALS_LIBDIR"
+elif [[ "${GEARSIM_SUNDIALS_BUILD:-1}" == "0" ]]; then
+    step_done "SUNDIALS: the system's (GEARSIM_SUNDIALS_BUILD=0)"
+elif [[ -n "$ODES_SKIP_REASON" ]]; then
+    :  # apt-get already failed; the warning follows
+else
+    sundials_root="${GEARSIM_SUNDIALS_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/gearsim}"
+    if SUNDIALS_OPT="$(PYTHON="$VPY" bash "$ROOT/scripts/build_sundials.sh" "$sundials_root" 2>"$TMP/sundials-build.err")"; then
+        export SUNDIALS_INST="$SUNDIALS_OPT"
+        step_done "SUNDIALS: optimised build $SUNDIALS_OPT ($(head -n 1 "$SUNDIALS_OPT/.gearsim-built"))"
+    else
+        SUNDIALS_OPT=""
+        step_done "SUNDIALS: optimised build not possible ($(tail -n 1 "$TMP/sundials-build.err")); using the system's"
+    fi
+fi
+
 sundials_version() {  # prints the SUNDIALS version found in the headers, or nothing
     local d
     for d in ${SUNDIALS_INCLUDEDIR:-} ${SUNDIALS_INST:+$SUNDIALS_INST/include} /usr/include /usr/local/include; do
@@ -200,9 +238,10 @@ install_odes() {
 
     nv="$("$VPY" -c 'import numpy; print(numpy.__version__)')"
     cache="${GEARSIM_WHEEL_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/gearsim/wheels}"
-    cache="$cache/scikits.odes-$ODES_VERSION-sundials-$sv-numpy-$nv-cp311-$(uname -m)"
+    cache="$cache/scikits.odes-$ODES_VERSION-sundials-$sv${SUNDIALS_OPT:+-O2}-numpy-$nv-cp311-$(uname -m)"
     whl="$(ls "$cache"/scikits*odes-"$ODES_VERSION"-*.whl 2>/dev/null | head -n 1 || true)"
-    if [[ -n "$whl" ]] && "$VPY" -m pip install -q --force-reinstall --no-deps --no-index "$whl" >/dev/null 2>&1 && odes_smoke; then
+    if [[ -n "$whl" ]] && "$VPY" -m pip install -q --force-reinstall --no-deps --no-index "$whl" >/dev/null 2>&1 &&
+        odes_smoke && odes_links_wanted; then
         step_done "scikits.odes: installed cached wheel $whl"
         return
     fi
@@ -217,7 +256,11 @@ install_odes() {
         pipopts=()  # older pip applies PIP_CONSTRAINT to the isolated build environment
         envpre=(env "PIP_CONSTRAINT=$TMP/odes-build-constraints.txt")
     fi
-    say "building scikits.odes==$ODES_VERSION against SUNDIALS $sv, numpy $nv (about 1 min)"
+    if [[ -n "$SUNDIALS_OPT" ]]; then
+        # link the optimised libraries by RPATH, ahead of the system's in /usr/lib
+        envpre+=("LDFLAGS=${LDFLAGS:+$LDFLAGS }-Wl,-rpath,$SUNDIALS_OPT/lib")
+    fi
+    say "building scikits.odes==$ODES_VERSION against SUNDIALS $sv${SUNDIALS_OPT:+ (optimised, $SUNDIALS_OPT)}, numpy $nv (about 1 min)"
     local log="$VENV/scikits-odes-build.log"
     if ! "${envpre[@]}" "$VPY" -m pip wheel -v --no-deps --no-cache-dir "${pipopts[@]}" \
         -w "$TMP/wheel" "scikits.odes==$ODES_VERSION" >"$log" 2>&1; then
@@ -233,11 +276,17 @@ install_odes() {
         sundials_unavailable "scikits.odes==$ODES_VERSION built but does not import or solve"
         return
     fi
-    step_done "scikits.odes: built and installed $(basename "$whl")"
+    odes_links_wanted || echo "[setup] note: scikits.odes loads $(odes_cvode_library), not the optimised $SUNDIALS_OPT" >&2
+    step_done "scikits.odes: built and installed $(basename "$whl") ($(odes_cvode_library))"
 }
 
-if odes_smoke; then
-    step_done "scikits.odes: already installed"
+odes_links_wanted() {  # the installed scikits.odes loads the SUNDIALS this run wants
+    [[ -z "$SUNDIALS_OPT" ]] && return 0
+    [[ "$(odes_cvode_library)" == "$SUNDIALS_OPT"/lib/* ]]
+}
+
+if odes_smoke && odes_links_wanted; then
+    step_done "scikits.odes: already installed ($(odes_cvode_library))"
 elif [[ -n "$ODES_SKIP_REASON" ]]; then
     :  # apt-get already failed; the warning follows
 else

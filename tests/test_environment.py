@@ -91,9 +91,40 @@ def test_cvode_user_jacobian_and_root_function():
     assert jac_calls[0] > 0
 
 
+def test_cvode_loads_one_sundials_build():
+    """Every SUNDIALS library CVODE loads comes from one folder, of one version.
+
+    ``scripts/setup.sh`` links scikits.odes to an ``-O2`` build of SUNDIALS by RPATH when it can
+    (Debian's is compiled without optimisation). An RPATH missing on the SUNDIALS libraries
+    themselves would mix that build's ``libsundials_cvode`` with the system's vector or matrix
+    libraries, which share their names and soname versions: it would run, slowly or wrongly.
+    Checked by the memory map of a fresh process after a CVODE solve (Linux).
+    """
+    _odes_or_skip()
+    if not os.path.exists("/proc/self/maps"):
+        pytest.skip("no /proc/self/maps: cannot see which libraries are loaded")
+    code = textwrap.dedent("""
+        import json
+        from scikits.odes import ode
+        def rhs(t, y, ydot):
+            ydot[0] = -y[0]
+        ode("cvode", rhs, old_api=False, linsolver="spgmr").solve([0.0, 1.0], [1.0])
+        from solvers.ode import cvode_libraries
+        print(json.dumps(cvode_libraries()))
+    """)
+    import json
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    libs = json.loads(out.strip().splitlines()[-1])
+    assert any("/libsundials_cvode." in p for p in libs), libs
+    folders = {os.path.dirname(os.path.realpath(p)) for p in libs}
+    assert len(folders) == 1, f"SUNDIALS libraries from several folders: {libs}"
+
+
 @njit(cache=True)
 def _affine(x):
     return 2.0 * x + 1.0
+
 
 
 def test_numba_cached_njit_compiles_and_writes_cache():

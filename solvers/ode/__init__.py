@@ -11,8 +11,8 @@ scikits.odes imports, else scipy with a :class:`BackendFallbackWarning`. Contact
 branch. See ``docs/solvers_ode.md``.
 """
 
-from solvers.ode.api import (BACKENDS, BackendFallbackWarning, cvode_available, integrate,
-                             resolve_backend)
+from solvers.ode.api import (BACKENDS, BackendFallbackWarning, cvode_available, cvode_libraries,
+                             integrate, resolve_backend)
 from solvers.ode.model import CompiledSystem, compile_system
 from solvers.ode.phase import Phase
 from solvers.ode.trajectory import (EVENT_KINDS, Events, IntegrationFailed,
@@ -20,4 +20,4 @@ from solvers.ode.trajectory import (EVENT_KINDS, Events, IntegrationFailed,
 
 __all__ = ["integrate", "compile_system", "CompiledSystem", "Phase", "Trajectory", "Events",
            "IntegrationFailed", "IntegrationInterrupted", "BackendFallbackWarning",
-           "cvode_available", "resolve_backend", "BACKENDS", "EVENT_KINDS"]
+           "cvode_available", "cvode_libraries", "resolve_backend", "BACKENDS", "EVENT_KINDS"]

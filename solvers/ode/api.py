@@ -41,6 +41,23 @@ def cvode_available() -> tuple[bool, str]:
     return True, ""
 
 
+def cvode_libraries() -> list[str]:
+    """The SUNDIALS shared libraries this process has loaded for CVODE, by path.
+
+    Imports scikits.odes' CVODE module (which loads them) and reads the process's memory map,
+    so it answers on Linux only (an empty list elsewhere, or without scikits.odes). Which
+    build runs matters for speed: Debian 12's ``libsundials`` 6.4.1 is compiled without
+    optimisation, ``scripts/setup.sh`` links an ``-O2`` build of the same version when it can.
+    """
+    try:
+        importlib.import_module("scikits.odes.sundials.cvode")
+        with open("/proc/self/maps") as maps:
+            paths = {line.split()[-1] for line in maps if "/libsundials_" in line}
+    except Exception:  # no scikits.odes, or no /proc: nothing to report
+        return []
+    return sorted(paths)
+
+
 def resolve_backend(backend: str) -> str:
     """Backend name to use for ``backend`` (resolving ``"auto"`` with a notice)."""
     if backend == "auto":
