@@ -217,6 +217,37 @@ class MagnusMonodromy:
         Y[:, :n] *= r
         return Y
 
+    def propagators(self, omega: float, samples: int, steps: Optional[int] = None):
+        """Propagators ``Y(t_k)``, ``t_k = k T / samples``, k = 1..samples, over one period
+        ``T = 2 pi / omega`` (``Y(T)``, the monodromy matrix, is the last), by the same steps
+        as :meth:`__call__` rounded up to a whole number per sample (trig interpolation only).
+
+        Returns
+        -------
+        Y : (samples, 2n, 2n) ndarray
+        steps : int
+            The steps taken.
+        """
+        if self.mode != 0:
+            raise ValueError("MagnusMonodromy.propagators: interpolation='trig' only")
+        omega = float(omega)
+        steps = self.steps(omega) if steps is None else int(steps)
+        sub = max(1, -(-steps // int(samples)))
+        Pn, h = self._grid(1, sub * samples)
+        n, r = self.n, self.r
+        Y = np.eye(2 * n)
+        out = np.empty((samples, 2 * n, 2 * n))
+        with single_blas_thread():
+            for k in range(samples):
+                fk.magnus_propagate(Pn[k * sub:(k + 1) * sub], h[k * sub:(k + 1) * sub], omega,
+                                    self.Q, r, Y)
+                out[k] = Y
+        if not np.all(np.isfinite(out)):
+            raise SolverError(f"propagators at omega = {omega:.9g}: integration overflowed")
+        out[:, :n] /= r                  # back from the scaled state [r x, x']
+        out[:, :, :n] *= r
+        return out, sub * samples
+
 
 def monodromy(system, nu: int = 1, interpolation: str = "trig", steps: Optional[int] = None,
               stages: int = 4, method: str = "gauss", rtol: float = 1e-12) -> np.ndarray:

@@ -7,10 +7,13 @@ orbit through the section ``t = 0`` is the fixed point of the period map ``P(y0)
 * **linear** (no nonlinear force): ``P(y0) = Phi y0 + y_p(T)`` with the monodromy matrix
   ``Phi`` and the forced response from rest ``y_p``, so ``y0 = (I - Phi)^{-1} y_p(T)``. Both come
   from one integration of the matrix ODE of the *augmented* system (a constant coordinate
-  ``x_{n+1} = 1`` that carries the forcing, ``K_aug = [[K, -F], [0, 0]]``) with the fixed-step
-  Gauss-Legendre kernel of :mod:`solvers.floquet_kernels` (order 8, A-stable), ``K`` and ``F``
-  read by trigonometric interpolation of their samples -- the meaning of the integrators of
-  :mod:`solvers.ode` and of harmonic balance. The propagators at the output samples are kept on
+  ``x_{n+1} = 1`` that carries the forcing, ``K_aug = [[K, -F], [0, 0]]``) with the
+  sixth-order Magnus integrator of :class:`solvers.floquet.MagnusMonodromy` (the default: its
+  exponential carries the oscillation, so its steps follow the coefficients, not the fastest
+  mode) or the fixed-step Gauss-Legendre kernel of :mod:`solvers.floquet_kernels` (order 8,
+  A-stable; ``propagator="gauss"``), ``K`` and ``F`` read by trigonometric interpolation of
+  their samples -- the meaning of the integrators of :mod:`solvers.ode` and of harmonic
+  balance. The propagators at the output samples are kept on
   the way, so the sampled orbit is ``Y(t_k) [y0, 1]`` without a second integration. The Floquet
   multipliers are the eigenvalues of ``Phi``. ``I - Phi`` singular (a multiplier 1: a
   rigid-body mode, or an exact parametric boundary) is a :class:`SolverError`.
@@ -36,7 +39,7 @@ import numpy as np
 
 from solvers import floquet_kernels as fk
 from solvers.errors import SolverError
-from solvers.floquet import flow, gauss_legendre_tableau
+from solvers.floquet import MagnusMonodromy, flow, gauss_legendre_tableau
 from solvers.fourier import real_coefficients, trig_interpolate
 from solvers.hb.threads import single_blas_thread
 from solvers.ode import compile_system, integrate
@@ -47,6 +50,18 @@ from solvers.reduction import split_rigid
 from solvers.steady_state import SteadyState, steady_state
 
 METHODS = ("auto", "linear", "newton", "transient")
+
+#: Integrators of the linear method's propagators, and the one ``propagator=None`` takes.
+PROPAGATORS = ("magnus", "gauss")
+DEFAULT_PROPAGATOR = "magnus"
+
+#: The Magnus propagators take this many times the steps of
+#: :meth:`solvers.floquet.MagnusMonodromy.steps` (the stability chart's rule, made for
+#: multipliers): sixth order, so each doubling divides the error by ~64. Measured against
+#: Gauss-Legendre at ``h_omega = 0.1`` on the free pair of ``tests/test_numerics_hardening.py``
+#: (orbit error / peak-to-peak): 2e-9 at 1x, 3e-11 at 2x, 5e-13 at 4x, 5e-14 at 8x; on the
+#: shipped spur pair (512 samples) 4e-12 at 4x, in 0.08 s against 0.32 s for Gauss-Legendre.
+MAGNUS_STEP_FACTOR = 4
 
 #: ``I - Phi`` is taken as singular when its condition number exceeds this.
 SINGULAR_COND = 1e10
@@ -94,7 +109,7 @@ class PeriodicOrbit(SteadyState):
 def periodic_orbit(system, *, method: str = "auto", backend: str = "auto", rtol: float = 1e-10,
                    x0=None, v0=None, tol: float = 1e-10, max_iter: int = 20,
                    transient_periods: int = 10, samples: int = 64,
-                   h_omega: float = 0.5, stages: int = 4,
+                   propagator: Optional[str] = None, h_omega: float = 0.5, stages: int = 4,
                    **integrate_kwargs) -> PeriodicOrbit:
     """Periodic steady state of ``system`` (excitation period ``T``), sections at ``t = 0``.
 
@@ -122,8 +137,16 @@ def periodic_orbit(system, *, method: str = "auto", backend: str = "auto", rtol:
         Periods of time integration before Newton when no start is given.
     samples : int
         Samples per period of the returned orbit.
+    propagator : {"magnus", "gauss"}, optional
+        Linear method: the integrator of the propagators (None: :data:`DEFAULT_PROPAGATOR`).
+        ``"magnus"`` (the default): sixth order,
+        :meth:`solvers.floquet.MagnusMonodromy.propagators`, :data:`MAGNUS_STEP_FACTOR` times
+        the steps of its stability rule and at least one per output sample; on the shipped spur
+        pair (11 modes, 512 samples) within 1e-10 of Gauss-Legendre at ``h_omega = 0.5`` per
+        coordinate's peak-to-peak at a quarter of its time (``tests/test_shooting.py``,
+        ``benchmarks/dte_steady_state.py``). ``"gauss"``: order ``2 stages`` with ``h_omega``.
     h_omega : float
-        Linear method: Gauss-Legendre step times the fastest rate of the system
+        Linear method, ``propagator="gauss"``: Gauss-Legendre step times the fastest rate of the system
         (``sqrt(max |eig M^-1 K|) + max |eig M^-1 C| + H_max omega``). With 4 stages (order 8)
         0.5 gives orbit and multipliers within 1e-14 of a run at 0.05 on ``random_ltv(n=11)``
         (7e-13 at 1.2; :mod:`solvers.floquet` uses 0.15 for its monodromy).
@@ -148,6 +171,10 @@ def periodic_orbit(system, *, method: str = "auto", backend: str = "auto", rtol:
         raise ValueError(f"method = {method!r}: one of {', '.join(map(repr, METHODS))}")
     if samples < 2:
         raise ValueError(f"samples = {samples}: need >= 2")
+    propagator = DEFAULT_PROPAGATOR if propagator is None else propagator
+    if propagator not in PROPAGATORS:
+        raise ValueError(f"propagator = {propagator!r}: one of "
+                         f"{', '.join(map(repr, PROPAGATORS))}")
     if method == "auto":
         method = "linear" if psys.nonlinear is None else "newton"
     if method == "transient":
@@ -164,8 +191,9 @@ def periodic_orbit(system, *, method: str = "auto", backend: str = "auto", rtol:
                 raise ValueError("method='linear': the system has a nonlinear force; use "
                                  "method='newton'")
             split = split_rigid(psys)
-            out = _linear(psys, samples, h_omega, stages) if split is None else \
-                _linear_split(psys, split, samples, h_omega, stages)
+            prop = (propagator, h_omega, stages)
+            out = _linear(psys, samples, prop) if split is None else \
+                _linear_split(psys, split, samples, prop)
         else:
             out = _newton(model, backend, rtol, x0, v0, tol, max_iter, transient_periods,
                           samples, integrate_kwargs)
@@ -215,11 +243,18 @@ def _trig_stacks(S):
     return np.ascontiguousarray(Pc[:last + 1]), np.ascontiguousarray(Ps[:last + 1])
 
 
-def propagators(system: PeriodicSystem, samples: int, h_omega: float = 0.5, stages: int = 4):
+def propagators(system: PeriodicSystem, samples: int, h_omega: float = 0.5, stages: int = 4,
+                propagator: str = "gauss"):
     """Propagators ``Y(t_k)``, ``t_k = k T / samples``, k = 1..samples, of the augmented system
-    (:func:`augmented`), state ``[x, x_{n+1}, v, v_{n+1}]``; ``Y(T)`` is the last. One pass of
-    the Gauss-Legendre kernel with at least ``T w_fast / h_omega`` steps per period."""
+    (:func:`augmented`), state ``[x, x_{n+1}, v, v_{n+1}]``; ``Y(T)`` is the last; and the
+    steps taken. ``propagator="gauss"``: one pass of the Gauss-Legendre kernel with at least
+    ``T w_fast / h_omega`` steps per period; ``"magnus"``: the sixth-order Magnus integrator
+    (:meth:`solvers.floquet.MagnusMonodromy.propagators`, its own step rule)."""
     aug = augmented(system)
+    if propagator == "magnus":
+        magnus = MagnusMonodromy(aug)
+        omega = float(system.omega)
+        return magnus.propagators(omega, samples, MAGNUS_STEP_FACTOR * magnus.steps(omega))
     Minv = np.linalg.inv(aug.M)
     S = np.ascontiguousarray(np.einsum("ij,tjk->tik", Minv, aug.K_samples))
     Q = np.ascontiguousarray(Minv @ aug.C)
@@ -246,11 +281,13 @@ def propagators(system: PeriodicSystem, samples: int, h_omega: float = 0.5, stag
     return out, sub * samples
 
 
-def _linear(system: PeriodicSystem, samples: int, h_omega: float, stages: int) -> PeriodicOrbit:
+def _linear(system: PeriodicSystem, samples: int, prop) -> PeriodicOrbit:
+    """Linear shooting; ``prop = (propagator, h_omega, stages)``."""
+    propagator, h_omega, stages = prop
     n = system.n
     omega = float(system.omega)
     T = system.period
-    Ys, steps = propagators(system, samples, h_omega, stages)
+    Ys, steps = propagators(system, samples, h_omega, stages, propagator)
     idx = np.r_[0:n, n + 1:2 * n + 1]          # [x, v] inside [x, x_{n+1}, v, v_{n+1}]
     YT = Ys[-1]
     Phi = YT[np.ix_(idx, idx)]
@@ -277,17 +314,18 @@ def _linear(system: PeriodicSystem, samples: int, h_omega: float, stages: int) -
     t = np.arange(samples) * T / samples
     return PeriodicOrbit(t=t, x=x, v=v, period=T, multiple=1, n_periods=1, error=closure,
                          closure=closure, history=np.zeros(0), events=Events.empty(n),
-                         modes=np.zeros(0, dtype=np.int64), backend=f"gauss{2 * stages}",
+                         modes=np.zeros(0, dtype=np.int64),
+                         backend="magnus6" if propagator == "magnus" else f"gauss{2 * stages}",
                          outputs=dict(system.outputs), multipliers=mu, monodromy=Phi,
                          method="linear", iterations=0)
 
 
-def _linear_split(system, split, samples, h_omega, stages) -> PeriodicOrbit:
+def _linear_split(system, split, samples, prop) -> PeriodicOrbit:
     """:func:`_linear` for a system with free rigid-body motions (a free torsional pair): the
     elastic part by shooting, the rigid part in closed form with zero mean
     (:class:`~solvers.reduction.RigidSplit`); the monodromy is the exact one of the whole system,
     with the multipliers 1 (twice per rigid motion: a Jordan block) of the free motions."""
-    el = _linear(split.elastic, samples, h_omega, stages)
+    el = _linear(split.elastic, samples, prop)
     T, omega = system.period, float(system.omega)
     r = split.n_rigid
     hmax = (split.f_rigid.shape[0] - 1) // 2

@@ -36,18 +36,21 @@ def test_free_pair_hb_banded_dense_and_shooting_agree(w):
     rigid mean at 1.0. Now the rigid motion is split off with zero mean: banded == dense to
     round-off; the relative coordinate equals the 1-DOF reduced model integrated by shooting
     (an independent method: Gauss-Legendre time integration) to 1e-11 (both at ~1e-14); the
-    mean rigid displacement is zero."""
+    mean rigid displacement is zero. Shooting of the whole pair (its rigid split, with the
+    default Magnus propagators, good to ~1e-12 of the peak-to-peak) equals HB to 1e-11 of the
+    peak-to-peak (measured <= 7e-13)."""
     s, rel = _free_pair(w)
     zb = solve_ltv(s, 20, method="banded")
     zd = solve_ltv(s, 20, method="dense")
     assert np.abs(zb.z - zd.z).max() < 1e-12
     assert zb.residual_norm < 1e-12
-    ref = periodic_orbit(rel)
+    ref = periodic_orbit(rel, propagator="gauss")
     x = zb.response(ref.t)
     assert np.abs((x[:, 0] - x[:, 1]) - ref.x[:, 0]).max() < 1e-11
     assert abs(zb.z[0] + zb.z[1]) < 1e-14            # <x1 + x2> = 0: the stated condition
     orb = periodic_orbit(s)                          # shooting: also singular before
-    assert np.abs(orb.x - x).max() < 1e-11
+    assert orb.backend == "magnus6"
+    assert np.abs(orb.x - x).max() < 1e-11 * np.ptp(x)
     assert abs(orb.max_multiplier - 1.0) < 1e-12     # the free motion's multiplier 1
     el = np.sort(np.abs(orb.multipliers))[:2]
     assert np.allclose(el, np.sort(np.abs(ref.multipliers)), rtol=1e-10)

@@ -7,7 +7,8 @@ period-by-period integration until the section repeats), harmonic balance
 :func:`solvers.floquet.monodromy` and closed forms. The issue's target is agreement to 1e-6
 relative (of the response's peak) with the transient method and with harmonic balance. It is
 reachable because every reference is far more accurate than that: the shooting propagators
-(Gauss-Legendre order 8, h w_fast = 0.5) are good to ~1e-13, CVODE runs at rtol 1e-10
+(sixth-order Magnus by default, one step per output sample at least; Gauss-Legendre order 8 at
+h w_fast = 0.5 with ``propagator="gauss"``) are good to ~1e-11 and ~1e-13, CVODE runs at rtol 1e-10
 (global error ~1e-9 over the sampled period; the section accepted at 1e-9), linear HB at H = 30
 is exact to round-off for these smooth stiffness curves, and for the clearance oscillator HB
 at H = 320 (AFT 5120 samples) is within 6e-9 (displacement) and 1.2e-7 (velocity) of the orbit
@@ -21,7 +22,7 @@ import pytest
 from solvers.errors import SolverError
 from solvers.floquet import hill_solution, monodromy
 from solvers.hb import HarmonicBasis, solve_hb, solve_ltv
-from solvers.ode.examples import backlash_oscillator, two_inertia_ltv
+from solvers.ode.examples import backlash_oscillator, random_ltv, two_inertia_ltv
 from solvers.periodic import PeriodicSystem
 from solvers.shooting import PeriodicOrbit, augmented, periodic_orbit
 from solvers.steady_state import SteadyState, steady_state
@@ -212,9 +213,37 @@ def test_default_step_is_converged_on_a_stiff_multimode_model():
     default Gauss-Legendre step (h w_fast = 0.5) gives orbit and multipliers within 1e-11 of a
     run at 0.1 (measured ~1e-14), and the slowest mode's multiplier is the damped one
     (|mu| ~ exp(-zeta 0.3 omega T) = 0.96)."""
-    from solvers.ode.examples import random_ltv
     s = random_ltv(n=11, zeta=0.02)
-    a, b = periodic_orbit(s), periodic_orbit(s, h_omega=0.1)
+    a = periodic_orbit(s, propagator="gauss")
+    b = periodic_orbit(s, propagator="gauss", h_omega=0.1)
+    assert a.backend == "gauss8"
     assert np.max(np.abs(a.x - b.x)) <= 1e-11 * np.ptp(b.x)
     assert np.max(np.abs(a.multipliers - b.multipliers)) <= 1e-11
     assert 0.95 < a.max_multiplier < 0.97
+
+
+@pytest.mark.parametrize("name, make", [
+    ("random_ltv, 11 modes", lambda: random_ltv(n=11, zeta=0.02)),
+    ("two-inertia LTV", two_inertia_ltv),
+    ("forced Mathieu", lambda: mathieu(1.3)),
+])
+def test_magnus_propagators_equal_gauss_legendre(name, make):
+    """The default propagator (sixth-order Magnus at solvers.shooting.MAGNUS_STEP_FACTOR times
+    its stability step rule; the exponential carries the oscillation) against 8th-order
+    Gauss-Legendre at h w_fast = 0.1 (converged to ~1e-14, test above): two independent
+    integrators of the same augmented system. Orbit (x and v) within 1e-11 of its
+    peak-to-peak and multipliers within 1e-11; measured 7e-15..7e-13 and 5e-15..5e-14 on these
+    three models (the stability rule alone, factor 1, gives up to 2e-9: the test fails there,
+    as it does for a wrong forcing column, step boundary or state scaling)."""
+    s = make()
+    got = periodic_orbit(s, samples=48)
+    ref = periodic_orbit(s, propagator="gauss", h_omega=0.1, samples=48)
+    assert got.backend == "magnus6" and ref.backend == "gauss8"
+    assert np.max(np.abs(got.x - ref.x)) <= 1e-11 * np.ptp(ref.x), name
+    assert np.max(np.abs(got.v - ref.v)) <= 1e-11 * np.ptp(ref.v), name
+    assert np.max(np.abs(got.multipliers - ref.multipliers)) <= 1e-11, name
+
+
+def test_unknown_propagator_is_refused():
+    with pytest.raises(ValueError, match=r"propagator = 'rk4': one of 'magnus', 'gauss'"):
+        periodic_orbit(mathieu(1.3), propagator="rk4")
