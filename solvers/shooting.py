@@ -146,10 +146,11 @@ def periodic_orbit(system, *, method: str = "auto", backend: str = "auto", rtol:
         coordinate's peak-to-peak at a quarter of its time (``tests/test_shooting.py``,
         ``benchmarks/dte_steady_state.py``). ``"gauss"``: order ``2 stages`` with ``h_omega``.
     h_omega : float
-        Linear method, ``propagator="gauss"``: Gauss-Legendre step times the fastest rate of the system
-        (``sqrt(max |eig M^-1 K|) + max |eig M^-1 C| + H_max omega``). With 4 stages (order 8)
-        0.5 gives orbit and multipliers within 1e-14 of a run at 0.05 on ``random_ltv(n=11)``
-        (7e-13 at 1.2; :mod:`solvers.floquet` uses 0.15 for its monodromy).
+        Linear method, ``propagator="gauss"``: Gauss-Legendre step times the fastest rate of
+        the system (``sqrt(max |eig M^-1 K|) + max |eig M^-1 C| + H_max omega``). With 4
+        stages (order 8) 0.5 gives orbit and multipliers within 1e-14 of a run at 0.05 on
+        ``random_ltv(n=11)`` (7e-13 at 1.2; :mod:`solvers.floquet` uses 0.15 for its
+        monodromy).
     stages : int
         Gauss-Legendre stages (order ``2 stages``).
     **integrate_kwargs
