@@ -312,10 +312,10 @@ def _modal_system(n=6, n_tau=9, seed=3, springs=True):
 
 
 def test_cached_rhs_matches_rhs_first_order():
-    """rhs_first_order_cached (mean + low-rank stiffness, core kept for the last phase) and
-    rhs_modal_cached (the same with diagonal mean stiffness and damping) equal
+    """rhs_first_order_cached (mean + low-rank stiffness, core kept for the last phase) equals
     rhs_first_order to 1e-13 relative (round-off of n = 6 sums), on a cache miss, a hit at
-    the same phase with another state, and a miss again."""
+    the same phase with another state, and a miss again (its modal form, diagonal mean
+    stiffness and damping, is the packed modal_rhs: next tests)."""
     m = compile_system(_modal_system(), low_rank=True)
     assert m.MiD.shape[0] == 1 and m.low_rank > 0
     rng = np.random.default_rng(5)
@@ -331,11 +331,6 @@ def test_cached_rhs_matches_rhs_first_order():
                                       cache_tau, core, got)
             assert cache_tau[0] == tau
             assert np.max(np.abs(got - ref)) <= 1e-13 * np.max(np.abs(ref))
-            got2 = np.empty_like(ref)      # modal form: diagonal mean stiffness and damping
-            rk.rhs_modal_cached(tau, y, m.k_orders, np.diag(m.MiD[0]).copy(), m.MiU, m.Kc,
-                                m.V, m.f_orders, m.MiF, np.diag(m.MiC).copy(), m.B, m.MiBt,
-                                m.S, m.clearance, mode, True, cache_tau, core, got2)
-            assert np.max(np.abs(got2 - ref)) <= 1e-13 * np.max(np.abs(ref))
 
 
 @pytest.mark.parametrize("springs", [True, False])
@@ -378,9 +373,10 @@ def _pack(m, mode, Kc=None, max_norm=1e3):
 @pytest.mark.parametrize("diagonal", [False, True])
 def test_packed_modal_callbacks_match_the_unpacked_kernels(diagonal):
     """The packed callbacks (one buffer, phase tau = 2 t + 0.7) equal the unpacked kernels:
-    the right-hand side rhs_modal_cached to 1e-13 relative (round-off of n = 6 sums; with
-    the core replaced by its diagonal, the diagonal-core kernel against rhs_modal_cached on
-    that same core), the root functions exactly; a mode switched in the pack's ``mode`` view
+    the right-hand side the general rhs_first_order (dense mean stiffness and damping, no
+    cache) to 1e-13 relative (round-off of n = 6 sums; with the core replaced by its
+    diagonal, the diagonal-core kernel against rhs_first_order on that same core), the root
+    functions exactly; a mode switched in the pack's ``mode`` view
     is what the kernels use; the counters count the calls."""
     from solvers.ode import packed_kernels as pk
     m = compile_system(_modal_system(), low_rank=True)
@@ -391,15 +387,13 @@ def test_packed_modal_callbacks_match_the_unpacked_kernels(diagonal):
     pack = _pack(m, [1, 0], Kc)
     assert pack.diagonal_core is diagonal
     rng = np.random.default_rng(9)
-    cache_tau, core = np.full(1, -1e300), np.zeros(Kc.shape[1:])
-    kd, cd = np.diag(m.MiD[0]).copy(), np.diag(m.MiC).copy()
     for t, mode in ((0.1, [1, 0]), (0.1, [-1, 1]), (1.3, [-1, 1]), (-2.0, [0, 0])):
         pack.mode[:] = mode
         y = rng.normal(size=2 * m.n)
         ref, got = np.empty(2 * m.n), np.empty(2 * m.n)
-        rk.rhs_modal_cached(2 * t + 0.7, y, m.k_orders, kd, m.MiU, Kc, m.V, m.f_orders, m.MiF,
-                            cd, m.B, m.MiBt, m.S, m.clearance, np.array(mode), True, cache_tau,
-                            core, ref)
+        rk.rhs_first_order(2 * t + 0.7, y, m.k_orders, m.MiD, m.MiU, Kc, m.V, m.f_orders,
+                           m.MiF, m.MiC, m.B, m.MiBt, m.S, m.clearance, np.array(mode), True,
+                           ref)
         pk.modal_rhs(t, y, got, pack.F, pack.I)
         assert np.max(np.abs(got - ref)) <= 1e-13 * np.max(np.abs(ref))
         g_ref, g = np.empty(2 * m.n_springs + 1), np.empty(2 * m.n_springs + 1)

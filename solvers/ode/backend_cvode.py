@@ -5,11 +5,10 @@ GMRES linear solver) through scikits.odes.
   with the phase computed inline for a uniform phase. For a stiffness that is a mean plus a
   low-rank periodic part (``compile_system``'s factorisation) the summed core of the last
   phase is kept (:func:`~solvers.ode.rhs_kernels.rhs_first_order_cached`: the Newton
-  iterations and Jacobian-vector products of a step share one time), and in modal coordinates
+  iterations and Jacobian-vector products of a step share one time). In modal coordinates
   (:func:`modal_structure` to ``MODAL_RHS_TOL``) the mean stiffness and damping are applied as
-  diagonals (:func:`~solvers.ode.rhs_kernels.rhs_modal_cached`). On that modal path every
-  callback (right-hand side, root functions, the ``"modal"`` preconditioner's setup and solve)
-  is one numba call on the model packed in two flat buffers
+  diagonals, and every callback (right-hand side, root functions, the ``"modal"``
+  preconditioner's setup and solve) is one numba call on the model packed in two flat buffers
   (:mod:`solvers.ode.packed_kernels`: numba's type check of each of 14-19 arguments cost more
   than the work), with a diagonal low-rank core where the factorisation gives one.
 * Linear solver ``options["linear_solver"]``:
@@ -129,11 +128,8 @@ def run(spec):
 
     def rhs(t, y, ydot):
         try:
-            count[0] += 1
-            if diagonal:
-                rk.rhs_modal_cached(w * t + tau0, y, ko, kd, MiU, Kc, V, fo, MiF, cd, B, MiBt,
-                                    S, cl, mode, frozen, cache_tau, core, ydot)
-            elif cached:
+            count[0] += 1                     # (the modal path runs packed_rhs instead)
+            if cached:
                 rk.rhs_first_order_cached(w * t + tau0, y, ko, MiD, MiU, Kc, V, fo, MiF, MiC, B,
                                           MiBt, S, cl, mode, frozen, cache_tau, core, ydot)
             elif fast:

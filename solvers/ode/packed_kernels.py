@@ -2,10 +2,10 @@
 buffers.
 
 A numba call from Python pays for the type check of every argument: the modal right-hand
-side :func:`~solvers.ode.rhs_kernels.rhs_modal_cached` takes 19 arguments and spent about
-7 us of each call on them (1.7 us on its work, 43 modes), and CVODE calls it, the
-preconditioner solve and the root function some five times per step. Here the model's arrays,
-the preconditioner's factors and the scratch space lie in one float64 buffer ``F`` and one
+side as one kernel of its arrays (before the pack) took 19 arguments and spent about 7 us of
+each call on them (1.7 us on its work, 43 modes), and CVODE calls it, the preconditioner
+solve and the root function some five times per step. Here the model's arrays, the
+preconditioner's factors and the scratch space lie in one float64 buffer ``F`` and one
 int64 buffer ``I`` (sizes, offsets, orders, pivots, the springs' modes and call counters, see
 :class:`ModalPack`), and each callback is one call of five or six arguments that unpacks
 views and runs the kernels of :mod:`solvers.ode.rhs_kernels` and
@@ -175,8 +175,9 @@ def _update_core(tau, F, I):
 
 @njit(cache=True, fastmath=True)
 def modal_rhs(t, y, ydot, F, I):
-    """``ydot = f(t, y)``: :func:`~solvers.ode.rhs_kernels.rhs_modal_cached` on the packed
-    model (the diagonal core in :func:`_update_core`)."""
+    """``ydot = f(t, y)``: :func:`~solvers.ode.rhs_kernels.rhs_first_order_cached` with the
+    mean stiffness and damping as the diagonals ``kd``, ``cd``, on the packed model (the
+    diagonal core in :func:`_update_core`)."""
     I[_CNT + CNT_RHS] += 1
     n, r, q, nc, nm = I[_N], I[_R], I[_Q], I[_NC], I[_NM]
     tau = F[_OMEGA] * t + F[_TAU0]
@@ -269,13 +270,7 @@ def modal_psetup(t, y, jok, gamma, F, I):
                     for k in range(q):
                         Uc[i, k] = MiU[i, k] * core[k]
             else:
-                core = _f2(F, I, _CORE, r, q)
-                for i in range(n):
-                    for k in range(q):
-                        s = 0.0
-                        for l in range(r):
-                            s += MiU[i, l] * core[l, k]
-                        Uc[i, k] = s
+                sk.jacobian_columns(MiU, _f2(F, I, _CORE, r, q), Uc)
         if nc > 0:
             f = _f1(F, I, _F, nc)
             rk.spring_forces(tau, y[:n], y[n:], _f2(F, I, _B, nc, n),

@@ -418,24 +418,6 @@ def rhs_first_order_cached(tau, y, k_orders, MiD, MiU, Kc, V, f_orders, MiF, MiC
 
 
 @njit(cache=True, fastmath=True)
-def rhs_modal_cached(tau, y, k_orders, kd, MiU, Kc, V, f_orders, MiF, cd, B, MiBt, S, backlash,
-                     mode, frozen, cache_tau, core, ydot):
-    """:func:`rhs_first_order_cached` in modal coordinates: the mean stiffness and the damping
-    (times ``M^-1``) are the diagonals ``kd``, ``cd``, so that a call costs
-    ``n (r + q + 2) + r q`` (the caller checks that the off-diagonal entries it leaves out are
-    round-off, see :func:`solvers.ode.backend_cvode.modal_structure`)."""
-    n = y.shape[0] // 2
-    x = y[:n]
-    v = y[n:]
-    a = np.empty(n)
-    _cached_accel_without_mean(tau, x, v, k_orders, MiU, Kc, V, f_orders, MiF, B, MiBt, S,
-                               backlash, mode, frozen, cache_tau, core, a)
-    for i in range(n):
-        ydot[i] = v[i]
-        ydot[n + i] = a[i] - (kd[i] * x[i] + cd[i] * v[i])
-
-
-@njit(cache=True, fastmath=True)
 def jac_first_order(tau, y, k_orders, MiD, MiU, Kc, V, MiC, B, MiBt, S, backlash, mode, frozen,
                     J):
     """Dense Jacobian ``d ydot / d y`` (2n, 2n) of :func:`rhs_first_order` (in place)."""

@@ -58,23 +58,30 @@ def schur_solve(A, S, piv, gamma, r, z):
 
 
 @njit(cache=True, fastmath=True)
+def jacobian_columns(MiU, core, Uc):
+    """``Uc = MiU core`` (n, q): the columns of the low-rank mesh part of the Jacobian,
+    ``-Uc V^T``, for the summed core of one phase."""
+    n, r = MiU.shape
+    q = core.shape[1]
+    for i in range(n):
+        for k in range(q):
+            s = 0.0
+            for l in range(r):
+                s += MiU[i, l] * core[l, k]
+            Uc[i, k] = s
+
+
+@njit(cache=True, fastmath=True)
 def modal_jacobian(tau, y, k_orders, MiU, Kc, B, S, backlash, mode, frozen, core, Uc, kact,
                    cact):
     """Low-rank parts of the Jacobian at ``(tau, y)``: ``Uc = MiU core(tau)`` (n, q) and the
     active stiffness / damping of each spring."""
     n = y.shape[0] // 2
-    q = core.shape[1]
     if Kc.shape[0] > 0:
         wk = np.empty(1 + 2 * k_orders.shape[0])
         rk.phase_weights(tau, k_orders, wk)
         rk.lowrank_core(wk, Kc, core)
-        r = core.shape[0]
-        for i in range(n):
-            for k in range(q):
-                s = 0.0
-                for l in range(r):
-                    s += MiU[i, l] * core[l, k]
-                Uc[i, k] = s
+        jacobian_columns(MiU, core, Uc)
     n_c = B.shape[0]
     if n_c > 0:
         f = np.empty(n_c)
