@@ -245,14 +245,14 @@ def _trig_stacks(S):
 
 
 def propagators(system: PeriodicSystem, samples: int, h_omega: float = 0.5, stages: int = 4,
-                propagator: str = "gauss"):
+                propagator: Optional[str] = None):
     """Propagators ``Y(t_k)``, ``t_k = k T / samples``, k = 1..samples, of the augmented system
     (:func:`augmented`), state ``[x, x_{n+1}, v, v_{n+1}]``; ``Y(T)`` is the last; and the
-    steps taken. ``propagator="gauss"``: one pass of the Gauss-Legendre kernel with at least
+    steps taken (``propagator`` None: :data:`DEFAULT_PROPAGATOR`). ``"gauss"``: one pass of the Gauss-Legendre kernel with at least
     ``T w_fast / h_omega`` steps per period; ``"magnus"``: the sixth-order Magnus integrator
     (:meth:`solvers.floquet.MagnusMonodromy.propagators`, its own step rule)."""
     aug = augmented(system)
-    if propagator == "magnus":
+    if (DEFAULT_PROPAGATOR if propagator is None else propagator) == "magnus":
         magnus = MagnusMonodromy(aug)
         omega = float(system.omega)
         return magnus.propagators(omega, samples, MAGNUS_STEP_FACTOR * magnus.steps(omega))

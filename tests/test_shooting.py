@@ -233,8 +233,9 @@ def test_magnus_propagators_equal_gauss_legendre(name, make):
     Gauss-Legendre at h w_fast = 0.1 (converged to ~1e-14, test above): two independent
     integrators of the same augmented system. Orbit (x and v) within 1e-11 of its
     peak-to-peak and multipliers within 1e-11; measured 7e-15..7e-13 and 5e-15..5e-14 on these
-    three models (the stability rule alone, factor 1, gives up to 2e-9: the test fails there,
-    as it does for a wrong forcing column, step boundary or state scaling)."""
+    three models (the stability rule alone, factor 1, gives 1.6e-10 and 4e-10 on the last two:
+    the test fails there, as it does for a wrong forcing column, step boundary or state
+    scaling)."""
     s = make()
     got = periodic_orbit(s, samples=48)
     ref = periodic_orbit(s, propagator="gauss", h_omega=0.1, samples=48)
