@@ -63,3 +63,18 @@ def need_cvode():
         if os.environ.get("GEARSIM_REQUIRE_SUNDIALS") == "1":
             pytest.fail(msg + " and GEARSIM_REQUIRE_SUNDIALS=1")
         pytest.skip(msg)
+
+
+def interrupt_hb_sweep_after(monkeypatch, n):
+    """Ctrl-C (``KeyboardInterrupt``) after the ``n``-th stored point of ``model.hb_sweep``
+    (through the sweep's per-point hook); undo with ``monkeypatch.undo()`` or by setting
+    ``_after_point`` back."""
+    from gearsim.analyses.hb_sweep import run as hb_run
+    count = {"n": 0}
+
+    def stop(pt):
+        count["n"] += 1
+        if count["n"] == n:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(hb_run, "_after_point", stop)

@@ -24,6 +24,8 @@ from gearsim.jobs.engine import SweepInterrupted, definition_hash
 from gearsim.jobs.frame_record import KEY, frame_record, without_record
 from gearsim.jobs.store import PartStore
 
+from conftest import interrupt_hb_sweep_after
+
 ROOT = Path(__file__).resolve().parents[1]
 THREE = ROOT / "cases" / "planetary" / "three_planet.toml"
 RPM = math.pi / 30
@@ -41,13 +43,7 @@ def _load(frame=True):
 
 def _interrupted(tmp_path, monkeypatch, model, n=1):
     out = str(tmp_path / "sweep.nc")
-    count = {"n": 0}
-
-    def stop(pt):
-        count["n"] += 1
-        if count["n"] == n:
-            raise KeyboardInterrupt
-    monkeypatch.setattr(hb_run, "_after_point", stop)
+    interrupt_hb_sweep_after(monkeypatch, n)
     with pytest.raises(SweepInterrupted):
         model.hb_sweep(SPEEDS, out=out, **KW)
     monkeypatch.setattr(hb_run, "_after_point", lambda pt: None)

@@ -31,7 +31,7 @@ from gearsim.cli import main
 from gearsim.errors import CaseError
 from gearsim.jobs.engine import SweepInterrupted
 
-from conftest import case_path, need_cvode
+from conftest import case_path, interrupt_hb_sweep_after, need_cvode
 
 RPM = math.pi / 30          # rpm -> rad/s
 III = case_path("paper", "assembly_III_ltv.toml")
@@ -394,16 +394,7 @@ def test_cli_refusals_are_one_line(tmp_path, capsys):
 
 
 # ----------------------------------------------------------------------------- resume
-def _stop_after(monkeypatch, n):
-    """Ctrl-C after the ``n``-th stored point."""
-    count = {"n": 0}
-
-    def stop(pt):
-        count["n"] += 1
-        if count["n"] == n:
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(hb_run, "_after_point", stop)
+_stop_after = interrupt_hb_sweep_after          # Ctrl-C after the n-th stored point
 
 
 PAIR_KW = dict(nonlinear=True, modes=3, harmonics=15, torque="60 N*m", slices=1)
