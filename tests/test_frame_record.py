@@ -21,7 +21,7 @@ from gearsim.analyses.hb_sweep import run as hb_run
 from gearsim.errors import CaseError
 from gearsim.jobs import Axis, Grid, run_sweep
 from gearsim.jobs.engine import SweepInterrupted, definition_hash
-from gearsim.jobs.frame_record import KEY, frame_record, without_record
+from gearsim.analyses.frame_record import KEY, frame_record, reconciler, without_record
 from gearsim.jobs.store import PartStore
 
 from conftest import interrupt_hb_sweep_after
@@ -122,40 +122,54 @@ def _square(point):
 
 
 def test_engine_records_and_checks_the_frame_terms(tmp_path):
-    """run_sweep(frame_terms=...): recorded in the definition; resume with the other setting
-    refused; a result or a checkpoint from before the record refused unless
-    unrecorded_frame_terms matches (then finished / continued with its parts)."""
+    """run_sweep(record=frame_record, reconcile=reconciler(...)): recorded in the definition;
+    resume with the other setting refused; a result or a checkpoint from before the record
+    refused unless unrecorded_frame_terms matches (then finished / continued with its parts).
+    The engine itself is generic: a record without a reconcile hook is checked as any other
+    part of the definition."""
     grid = Grid((Axis("x", (1.0, 2.0, 3.0), ""),))
+    on, off = {KEY: True}, {KEY: False}
     out = str(tmp_path / "a.nc")
-    run = run_sweep(_square, grid, out, frame_terms=True, progress=False)
+    run = run_sweep(_square, grid, out, record=on, reconcile=reconciler(), progress=False)
     assert json.loads(run.dataset.attrs["sweep_definition"])[KEY] is True
     with pytest.raises(CaseError, match="terms on, this run has them off"):
-        run_sweep(_square, grid, out, frame_terms=False, resume=True, progress=False)
-    assert run_sweep(_square, grid, out, frame_terms=True, resume=True,
+        run_sweep(_square, grid, out, record=off, reconcile=reconciler(), resume=True,
+                  progress=False)
+    with pytest.raises(CaseError, match=f"resume=True for .*{KEY}"):     # no hook: generic
+        run_sweep(_square, grid, out, record=off, resume=True, progress=False)
+    assert run_sweep(_square, grid, out, record=on, reconcile=reconciler(), resume=True,
                      progress=False).reused == 3
     old = str(tmp_path / "old.nc")                       # a result written before the record
     run_sweep(_square, grid, old, progress=False)
     with pytest.raises(CaseError, match="written before sweeps recorded"):
-        run_sweep(_square, grid, old, frame_terms=True, resume=True, progress=False)
-    got = run_sweep(_square, grid, old, frame_terms=True, resume=True,
-                    unrecorded_frame_terms=True, progress=False)
+        run_sweep(_square, grid, old, record=on, reconcile=reconciler(), resume=True,
+                  progress=False)
+    got = run_sweep(_square, grid, old, record=on, reconcile=reconciler(True), resume=True,
+                    progress=False)
     assert got.reused == 3
     old = str(tmp_path / "parts.nc")                     # its checkpoint only
     run_sweep(_square, grid, old, progress=False, keep_parts=True)
     Path(old).unlink()
     with pytest.raises(CaseError, match="written before sweeps recorded"):
-        run_sweep(_square, grid, old, frame_terms=True, resume=True, progress=False)
+        run_sweep(_square, grid, old, record=on, reconcile=reconciler(), resume=True,
+                  progress=False)
     with pytest.raises(CaseError, match="unrecorded_frame_terms=False says"):
-        run_sweep(_square, grid, old, frame_terms=True, resume=True,
-                  unrecorded_frame_terms=False, progress=False)
-    got = run_sweep(_square, grid, old, frame_terms=True, resume=True,
-                    unrecorded_frame_terms=True, progress=False)
+        run_sweep(_square, grid, old, record=on, reconcile=reconciler(False), resume=True,
+                  progress=False)
+    got = run_sweep(_square, grid, old, record=on, reconcile=reconciler(True), resume=True,
+                    progress=False)
     assert got.reused == 3 and list(got.dataset["y"].values) == [1.0, 4.0, 9.0]
-    # no planetary sets (frame_terms None): a store without the record resumes as before
+    with pytest.raises(CaseError, match="^unrecorded_frame_terms = 'yes'"):
+        reconciler("yes")
+    # no planetary sets (no record): a store without the record resumes as before
     plain = str(tmp_path / "plain.nc")
     run_sweep(_square, grid, plain, progress=False, keep_parts=True)
     Path(plain).unlink()
-    assert run_sweep(_square, grid, plain, resume=True, progress=False).reused == 3
+    from test_stability_chart import RIGID_LTV
+    record = frame_record(gearsim.load(RIGID_LTV))
+    assert record == {}
+    assert run_sweep(_square, grid, plain, record=record, reconcile=reconciler(), resume=True,
+                     progress=False).reused == 3
 
 
 def test_stability_chart_and_dte_sweep_record_the_setting(tmp_path):

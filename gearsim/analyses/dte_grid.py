@@ -130,18 +130,18 @@ def run_point_sweep(point, axis_name: str, values, unit: str, model, *, out=None
     """Run ``point`` over one axis through :func:`gearsim.jobs.run_sweep` into ``out`` (a
     temporary file when None: nothing kept); the case text of ``model`` is stored and hashed
     for resume, with (planetary sets) whether the carrier-frame terms are in
-    (:mod:`gearsim.jobs.frame_record`; ``unrecorded_frame_terms``: how the points of a store
+    (:mod:`gearsim.analyses.frame_record`; ``unrecorded_frame_terms``: how the points of a store
     written before that record were computed). Returns ``result_class(dataset, out, computed,
     reused)``."""
     from gearsim.jobs import Axis, Grid, run_sweep
-    from gearsim.jobs.frame_record import KEY, frame_record
+    from gearsim.analyses.frame_record import frame_record, reconciler
     grid = Grid((Axis(axis_name, tuple(float(v) for v in values), unit),))
     attrs = {"case_name": model.case.name, "gearsim_result": result_class.kind}
     kw = dict(executor=executor, workers=workers, scheduler=scheduler, resume=resume,
               overwrite=overwrite, case_text=model.text,
               case_files=model.case.referenced_file_hashes(), desc=desc, attrs=attrs,
-              progress=progress, frame_terms=frame_record(model).get(KEY),
-              unrecorded_frame_terms=unrecorded_frame_terms)
+              progress=progress, record=frame_record(model),
+              reconcile=reconciler(unrecorded_frame_terms))
     if out is None:
         with tempfile.TemporaryDirectory(prefix="gearsim-") as tmp:
             run = run_sweep(point, grid, os.path.join(tmp, "sweep.nc"), **kw)
@@ -243,7 +243,7 @@ def dte_sweep(model, speed, torque=None, *, progress=None, out=None, resume: boo
         Mesh orders of ``order_amplitude``.
     unrecorded_frame_terms : bool, optional
         Planetary sets: how the points of a store written before sweeps recorded the
-        carrier-frame terms were computed (:mod:`gearsim.jobs.frame_record`; without it such a
+        carrier-frame terms were computed (:mod:`gearsim.analyses.frame_record`; without it such a
         store is refused on resume).
     **dte_options
         The other keyword arguments of :func:`gearsim.analyses.dte.dte` (``nonlinear``,

@@ -149,7 +149,7 @@ def runup_batch(model, speed_from, speed_to, duration, torques, *, damping=None,
         ``out + ".parts"`` at once.
     unrecorded_frame_terms : bool, optional
         Planetary sets: how the points of a store written before sweeps recorded the
-        carrier-frame terms were computed (:mod:`gearsim.jobs.frame_record`; without it such a
+        carrier-frame terms were computed (:mod:`gearsim.analyses.frame_record`; without it such a
         store is refused on resume).
     **runup_options
         The other keyword arguments of :func:`gearsim.analyses.runup.runup` (``backend``,

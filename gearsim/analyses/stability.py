@@ -786,7 +786,7 @@ def stability(model, speed, vary=None, *, damping=None, modes: int | None = None
     """
     from gearsim.analyses.modal import run_modal
     from gearsim.jobs import run_sweep
-    from gearsim.jobs.frame_record import KEY, frame_record
+    from gearsim.analyses.frame_record import frame_record, reconciler
     orders = _check_settings(modes, samples, tol, orders, resume, retry_failed, out, method)
     if out is not None:
         check_writable(out)
@@ -825,8 +825,8 @@ def stability(model, speed, vary=None, *, damping=None, modes: int | None = None
     kw = dict(executor=executor, workers=workers, scheduler=scheduler, resume=resume,
               overwrite=overwrite, retry_failed=retry_failed, case_text=model.text,
               case_files=model.case.referenced_file_hashes(), progress=progress,
-              desc="stability", attrs=attrs, frame_terms=frame_record(model).get(KEY),
-              unrecorded_frame_terms=unrecorded_frame_terms)
+              desc="stability", attrs=attrs, record=frame_record(model),
+              reconcile=reconciler(unrecorded_frame_terms))
     if out is None:
         with tempfile.TemporaryDirectory(prefix="gearsim-stability-") as tmp:
             run = run_sweep(point, grid, os.path.join(tmp, "stability.nc"), durable=False,

@@ -33,9 +33,6 @@ from dataclasses import dataclass, field
 from gearsim.errors import CaseError, OutputError
 from gearsim.jobs.dataset import build_dataset, records_from_dataset, sweep_dims
 from gearsim.jobs.executors import make_executor
-from gearsim.jobs.frame_record import KEY as FRAME_KEY
-from gearsim.jobs.frame_record import (check_frame_record, check_unrecorded_argument,
-                                       without_record)
 from gearsim.jobs.grid import as_space, space_from_dict
 from gearsim.jobs.progress import progress_bar
 from gearsim.jobs.point import function_identity, short_hash
@@ -148,6 +145,10 @@ def _difference(stored: dict, current: dict, case_files: dict | None = None) -> 
                 f"now: {current['function']})")
     if stored.get("dims") != current["dims"]:
         return f"the output dimensions differ (stored: {stored.get('dims')}; now: {current['dims']})"
+    for key in sorted(set(stored) | set(current)):      # the run's record (run_sweep(record=))
+        if stored.get(key) != current.get(key):
+            return (f"its recorded setting {key!r} differs (stored: {stored.get(key, 'none')}; "
+                    f"now: {current.get(key, 'none')})")
     return ""
 
 
@@ -195,8 +196,7 @@ def run_sweep(func, space, out: str, *, executor="serial", workers: int | None =
               case_text: str | None = None, case_files: dict | None = None,
               attrs: dict | None = None, progress=None,
               keep_parts: bool = False, desc: str = "sweep", durable: bool = True,
-              frame_terms: bool | None = None,
-              unrecorded_frame_terms: bool | None = None) -> SweepRun:
+              record: dict | None = None, reconcile=None) -> SweepRun:
     """Run ``func`` over every point of ``space`` and save the labelled result to ``out``.
 
     Parameters
@@ -238,13 +238,16 @@ def run_sweep(func, space, out: str, *, executor="serial", workers: int | None =
     durable : bool
         ``fsync`` every checkpoint (default). False where ``out`` lies in a scratch folder
         removed after the run (an in-memory result): nothing there outlives the process.
-    frame_terms : bool, optional
-        Planetary models: whether the points have the carrier-frame terms, recorded in the
-        definition (``None``: no planetary sets, nothing recorded; :mod:`gearsim.jobs.
-        frame_record`); resuming with the other setting is refused.
-    unrecorded_frame_terms : bool, optional
-        On resume of a store written before the record existed: how its points were computed
-        (accepted when equal to ``frame_terms``; without it such a store is refused).
+    record : dict, optional
+        Settings of the computation that the case text does not show, added to the definition
+        (JSON values; e.g. :func:`gearsim.analyses.frame_record.frame_record`): a resume with
+        other values is refused as any other difference of the definition.
+    reconcile : callable, optional
+        ``reconcile(stored, definition, where) -> bool``, called on resume with the stored
+        definition before it is compared: it may raise :class:`CaseError` with its own reason,
+        and returns True to continue a store written before ``record`` existed under its own
+        definition (the ``record`` keys left out; e.g.
+        :func:`gearsim.analyses.frame_record.reconciler`).
 
     Returns
     -------
@@ -263,10 +266,9 @@ def run_sweep(func, space, out: str, *, executor="serial", workers: int | None =
     dims = dict(dims if dims is not None else (_declared(func, "dims") or {}))
     coords = coords if coords is not None else _declared(func, "coords")
     check_grid_memory(space, dims, coords)
-    check_unrecorded_argument(unrecorded_frame_terms)
     definition = sweep_definition(func, space, case_text, dims, case_files)
-    if frame_terms is not None:
-        definition[FRAME_KEY] = bool(frame_terms)
+    record = dict(record or {})
+    definition.update(record)
     dhash = definition_hash(definition)
     out = os.fspath(out)
     store = PartStore(parts_folder(out), durable=durable)
@@ -283,14 +285,13 @@ def run_sweep(func, space, out: str, *, executor="serial", workers: int | None =
             raise
     try:
         records, finished, accepted = _previous(out, store, definition, space, resume,
-                                                retry_failed, case_files,
-                                                unrecorded_frame_terms)
+                                                retry_failed, case_files, reconcile, record)
         if finished is not None:
             return SweepRun(finished, out, [], n)
         if lock is None:
             lock = _lock(store)
         # a store from before the record, continued on the caller's word, keeps its definition
-        store_definition = without_record(definition) if accepted else definition
+        store_definition = _without(definition, record) if accepted else definition
         store_hash = definition_hash(store_definition)
         store.create(store_definition)
         for rec in records.values():  # a consolidated result re-opened to retry its failures
@@ -324,10 +325,11 @@ def run_sweep(func, space, out: str, *, executor="serial", workers: int | None =
 
 
 def _previous(out: str, store: PartStore, definition: dict, space, resume: bool,
-              retry_failed: bool, case_files: dict | None = None, unrecorded=None) -> tuple:
+              retry_failed: bool, case_files: dict | None = None, reconcile=None,
+              record=()) -> tuple:
     """What an earlier run left at ``out``: ``(records to re-store, finished dataset,
-    accepted)``, ``accepted`` when the store predates the carrier-frame record and is continued
-    on the caller's word (:func:`gearsim.jobs.frame_record.check_frame_record`).
+    accepted)``, ``accepted`` when ``reconcile`` lets a store written before the run's
+    ``record`` continue under its own definition (see :func:`run_sweep`).
 
     A checkpoint folder is continued (its parts are read later); a consolidated result is
     returned as finished, or re-opened as records when its failed points are to be retried.
@@ -338,9 +340,8 @@ def _previous(out: str, store: PartStore, definition: dict, space, resume: bool,
         if not resume:
             raise CaseError(f"{store.folder} holds an unfinished sweep: add resume=True to "
                             f"continue it, or overwrite=True to start again")
-        accepted = stored is not None and check_frame_record(stored, definition, store.folder,
-                                                             unrecorded)
-        want = without_record(definition) if accepted else definition
+        accepted = _reconciled(reconcile, stored, definition, store.folder)
+        want = _without(definition, record) if accepted else definition
         why = _difference(stored, want, case_files) if stored is not None else ""
         if why:
             raise CaseError(f"resume=True for {out}: {why}; use overwrite=True to start "
@@ -359,8 +360,8 @@ def _previous(out: str, store: PartStore, definition: dict, space, resume: bool,
     except ValueError:
         why = "its sweep definition cannot be read"
     else:
-        accepted = check_frame_record(stored, definition, out, unrecorded)
-        why = _difference(stored, without_record(definition) if accepted else definition,
+        accepted = _reconciled(reconcile, stored, definition, out)
+        why = _difference(stored, _without(definition, record) if accepted else definition,
                           case_files)
     if why:
         raise CaseError(f"resume=True for {out}: {why}; use overwrite=True to start "
@@ -369,6 +370,16 @@ def _previous(out: str, store: PartStore, definition: dict, space, resume: bool,
     if retry_failed and any(r.status != "ok" for r in records.values()):
         return records, None, accepted
     return {}, old, accepted
+
+
+def _reconciled(reconcile, stored, definition, where) -> bool:
+    return bool(reconcile(stored, definition, where)) if (reconcile is not None
+                                                          and stored is not None) else False
+
+
+def _without(definition: dict, keys) -> dict:
+    """The definition less the ``record`` keys (as a store from before the record has it)."""
+    return {k: v for k, v in definition.items() if k not in keys}
 
 
 def _compute(func, space, todo, store, dhash, records, executor, workers, scheduler, progress,

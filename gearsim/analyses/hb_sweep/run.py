@@ -33,7 +33,7 @@ from gearsim.case.limits import as_count, as_torque, check_memory, check_size, c
 from gearsim.errors import CaseError, OutputError
 from gearsim.jobs.engine import (SweepInterrupted, changed_files, definition_hash, file_digests,
                                  parts_folder)
-from gearsim.jobs.frame_record import (check_frame_record, check_unrecorded_argument,
+from gearsim.analyses.frame_record import (check_frame_record, check_unrecorded_argument,
                                        frame_record, without_record)
 from gearsim.jobs.point import short_hash
 from gearsim.jobs.progress import progress_bar
@@ -114,7 +114,7 @@ def hb_sweep(model, speed, *, torque=None, harmonics=20, damping=None, nonlinear
         terms, and resuming one with the other setting is refused; a store written before the
         record existed is refused too unless this says how its points were computed (True: with
         the terms, False: without; accepted when equal to this sweep's setting,
-        :mod:`gearsim.jobs.frame_record`).
+        :mod:`gearsim.analyses.frame_record`).
     route : {"auto", "single", "multi"}
         Single-frequency harmonic balance on the common period, or the multi-frequency one on
         the torus of mesh and revolution phases (:mod:`gearsim.analyses.hb_sweep.quasi`,
@@ -346,7 +346,7 @@ def sweep_definition(case_text: str, settings: SweepSettings, speeds,
     """What names a sweep (checked on resume; JSON-able): the case hash, the SHA-256 of every
     file the case reads (``case_files``: :meth:`~gearsim.case.spec.Case.referenced_file_hashes`),
     the settings and the speeds [rad/s] (NLTV: the ends and the number of values); for a model
-    with planetary sets ``record`` (:func:`gearsim.jobs.frame_record.frame_record`): whether the
+    with planetary sets ``record`` (:func:`gearsim.analyses.frame_record.frame_record`): whether the
     carrier-frame terms are in."""
     speeds = [float(s) for s in speeds]
     nltv = settings.nonlinear
@@ -374,7 +374,7 @@ def _previous(out, store, definition, dhash, resume, overwrite, case_files=None,
     """Check what is stored at ``out``: ``(finished, accepted)``, a finished result to return
     on ``resume`` (or None to go on: the parts folder is then this sweep's or absent), and
     whether the store was written before the carrier-frame record and is continued on the
-    caller's word (:func:`gearsim.jobs.frame_record.check_frame_record`). With ``overwrite``
+    caller's word (:func:`gearsim.analyses.frame_record.check_frame_record`). With ``overwrite``
     (the store's lock held) the parts and the result are removed."""
     if overwrite:
         store.clear()

@@ -7,6 +7,10 @@ them out of some analyses), so a sweep's definition records the setting:
 ``definition["carrier_frame_terms"]`` (only for models with planetary sets: the definitions of
 other models, and so their hashes, are as before, and their stores resume as they did).
 
+The generic sweep engine knows none of this: :func:`gearsim.jobs.run_sweep` takes the record
+as ``record=`` (entries added to the definition) and this module's check as ``reconcile=``
+(:func:`reconciler`); :mod:`gearsim.analyses.hb_sweep.run` calls the check on its own store.
+
 On resume (:func:`check_frame_record`):
 
 * the stored setting differs from this run's: refused (its points would mix results with and
@@ -92,6 +96,17 @@ def check_frame_record(stored: dict, current: dict, where: str, unrecorded=None)
                         f"{_on(unrecorded)}, this run has them {_on(now)}; their points would "
                         f"mix: start again with overwrite=True")
     return True
+
+
+def reconciler(unrecorded=None):
+    """The ``reconcile`` hook of :func:`gearsim.jobs.run_sweep`:
+    ``reconcile(stored, definition, where) -> bool`` is :func:`check_frame_record` with the
+    caller's ``unrecorded`` statement (checked here, before any work)."""
+    check_unrecorded_argument(unrecorded)
+
+    def reconcile(stored: dict, definition: dict, where: str) -> bool:
+        return check_frame_record(stored, definition, where, unrecorded)
+    return reconcile
 
 
 def without_record(definition: dict) -> dict:
